@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import gzip
 import json
 import math
 import time
@@ -31,9 +32,11 @@ class MetricsLog:
 
 
 def read_metrics(path: Path) -> list[dict[str, Any]]:
-    """All lines of a metrics file; a torn last line (crash mid-write) is ignored."""
+    """All lines of a metrics file (or its gzip archive, ``.gz``); a torn last line is ignored."""
+    path = Path(path)
+    raw = gzip.decompress(path.read_bytes()) if path.suffix == ".gz" else path.read_bytes()
     records = []
-    for line in Path(path).read_text(encoding="utf-8").splitlines():
+    for line in raw.decode("utf-8").splitlines():
         try:
             records.append(json.loads(line))
         except json.JSONDecodeError:

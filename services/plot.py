@@ -1,6 +1,7 @@
 """``icac-plot``: learning curves like the paper's Fig. 5 and the statistics of its Table 2.
 
-Each RUN_DIR holds config.json and metrics.jsonl. Runs are grouped by setting (env, reward), one
+Each RUN_DIR holds config.json and metrics.jsonl (or metrics.jsonl.gz, as archived in
+docs/results/runs/). Runs are grouped by setting (env, reward), one
 panel each like Fig. 5 (a) and (b), and within a panel by algorithm: one line per algorithm, the
 mean over its seeds of the test-trial mean return (``eval`` lines) against training episodes, with
 a band of ± one standard deviation over the seeds that reached that point (population std).
@@ -31,6 +32,7 @@ ALGOS = {  # in the paper's column order: label, colour
 }
 FINAL_EPISODES = 100  # Table 2: final performance = the last 100 training episodes
 PANEL_INCHES = (6.0, 4.5)
+METRICS_FILES = ("metrics.jsonl", "metrics.jsonl.gz")  # a live run's, an archived run's
 
 
 @dataclass(frozen=True)
@@ -50,9 +52,9 @@ def load_run(path: Path) -> Run:
     """Read RUN_DIR/config.json and RUN_DIR/metrics.jsonl; raises ConfigError with the reason."""
     path = Path(path)
     cfg = load_run_config(path)
-    metrics = path / "metrics.jsonl"
-    if not metrics.exists():
-        raise ConfigError(f"{path} has no metrics.jsonl")
+    metrics = next((m for m in map(path.joinpath, METRICS_FILES) if m.exists()), None)
+    if metrics is None:
+        raise ConfigError(f"{path} has no {' or '.join(METRICS_FILES)}")
     evals: dict[int, float] = {}
     train: dict[int, float] = {}
     for rec in read_metrics(metrics):  # keyed by episode count: a repeated line counts once

@@ -3,6 +3,7 @@ Fig. 5 curve data, and the PNG (size, not blank, one colour per algorithm)."""
 
 from __future__ import annotations
 
+import gzip
 from pathlib import Path
 
 import matplotlib.image as mpimg
@@ -91,6 +92,16 @@ def test_one_panel_per_setting_and_shorter_final_window(
     assert mpimg.imread(out).shape[:2] == (450, 1200)
 
 
+def test_an_archived_run_with_gzipped_metrics_reads_the_same(runs: list[Path]) -> None:
+    live = load_run(runs[0])
+    metrics = runs[0] / "metrics.jsonl"
+    (runs[0] / "metrics.jsonl.gz").write_bytes(gzip.compress(metrics.read_bytes()))
+    metrics.unlink()
+    archived = load_run(runs[0])
+    np.testing.assert_array_equal(archived.eval_returns, live.eval_returns)
+    np.testing.assert_array_equal(archived.train_returns, live.train_returns)
+
+
 def test_bad_run_dirs_are_refused_with_a_reason(
     tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
@@ -99,7 +110,7 @@ def test_bad_run_dirs_are_refused_with_a_reason(
     run = make_run(tmp_path, "icac", 0)
     (run / "metrics.jsonl").unlink()
     assert main([str(run)]) == 2
-    assert "no metrics.jsonl" in capsys.readouterr().err
+    assert "no metrics.jsonl or metrics.jsonl.gz" in capsys.readouterr().err
 
 
 def _hex(colour: str) -> tuple[int, int, int]:
