@@ -21,7 +21,11 @@ from icac.agent.networks import (
     MaybeCompiled,
     ValueHead,
     autocast,
+    cpu_state,
+    place,
+    resolve_device,
     soft_update,
+    to_device,
     to_float_nchw,
 )
 from icac.agent.policy import PixelPolicy, cacla_policy
@@ -35,13 +39,14 @@ class CaclaLearner:
 
     def __init__(self, cfg: AgentConfig, obs_shape: tuple[int, int, int], action_dim: int) -> None:
         self.cfg = cfg
-        self.encoder = Encoder(cfg.cae, obs_shape)  # ω
-        self.decoder = Decoder(cfg.cae, obs_shape)  # ω̃
-        self.value = ValueHead(cfg.cae.phi_dim, cfg.heads.critic_hidden)  # θV
-        self.actor = Actor(cfg.cae.phi_dim, cfg.heads.actor_hidden, action_dim)  # θAC
-        if cfg.channels_last:
-            self.encoder.to(memory_format=torch.channels_last)
-            self.decoder.to(memory_format=torch.channels_last)
+        self.device = resolve_device(cfg.device)  # nets are built on the CPU (seeded), then moved
+        cl = cfg.channels_last
+        self.encoder = place(Encoder(cfg.cae, obs_shape), self.device, cl)  # ω
+        self.decoder = place(Decoder(cfg.cae, obs_shape), self.device, cl)  # ω̃
+        self.value = place(ValueHead(cfg.cae.phi_dim, cfg.heads.critic_hidden), self.device)  # θV
+        self.actor = place(  # θAC
+            Actor(cfg.cae.phi_dim, cfg.heads.actor_hidden, action_dim), self.device
+        )
         self.target_encoder = copy.deepcopy(self.encoder).requires_grad_(False)  # ω'
         self.target_value = copy.deepcopy(self.value).requires_grad_(False)  # θV'
         critic_params = [
@@ -58,8 +63,8 @@ class CaclaLearner:
         self._critic_terms = MaybeCompiled(self._critic_terms_eager, cfg.compile)
 
     def images(self, obs: np.ndarray) -> torch.Tensor:
-        """uint8 NHWC → float NCHW in [0, 1], in the learner's memory format."""
-        return to_float_nchw(obs, self.cfg.channels_last)
+        """uint8 NHWC → float NCHW in [0, 1] on the learner's device, in its memory format."""
+        return to_float_nchw(obs, self.cfg.channels_last, self.device)
 
     def td_target(
         self, rewards: torch.Tensor, next_x: torch.Tensor, dones: torch.Tensor
@@ -125,10 +130,10 @@ class CaclaLearner:
     def update(self, batch: Batch) -> tuple[np.ndarray, dict[str, float]]:
         """Alg. 1 lines 13–16 on a sampled minibatch; returns δ (new priorities) and metrics."""
         x, next_x = self.images(batch.obs), self.images(batch.next_obs)
-        rewards, dones = torch.from_numpy(batch.rewards), torch.from_numpy(batch.dones)
+        rewards, dones = to_device(batch.rewards, self.device), to_device(batch.dones, self.device)
         y = self.td_target(rewards, next_x, dones)
-        phi, td, terms = self.critic_step(x, y, torch.from_numpy(batch.weights))
-        loss_a = self.actor_step(phi, torch.from_numpy(batch.actions), td)
+        phi, td, terms = self.critic_step(x, y, to_device(batch.weights, self.device))
+        loss_a = self.actor_step(phi, to_device(batch.actions, self.device), td)
         self.soft_update_targets()
         metrics = {
             **terms,
@@ -137,28 +142,28 @@ class CaclaLearner:
             "td_pos_frac": (td > 0).float().mean().item(),
             "v_target_mean": y.mean().item(),
         }
-        return td.numpy(), metrics
+        return td.cpu().numpy(), metrics
 
     def phi(self, obs: np.ndarray) -> np.ndarray:
         """φ of uint8 NHWC frames with the current encoder, fp32, no gradients."""
         with torch.no_grad():
-            return self.encoder(self.images(obs)).numpy()
+            return self.encoder(self.images(obs)).cpu().numpy()
 
     def reconstruct(self, obs: np.ndarray) -> np.ndarray:
         """uint8 NHWC reconstructions g(φ(s)) of uint8 NHWC frames (for visualisation)."""
         with torch.no_grad():
             recon = self.decoder(self.encoder(self.images(obs)))
-        return (recon.permute(0, 2, 3, 1) * 255.0).round().to(torch.uint8).numpy()
+        return (recon.permute(0, 2, 3, 1) * 255.0).round().to(torch.uint8).cpu().numpy()
 
     def state_dict(self) -> dict[str, Any]:
-        """Networks, targets and optimiser states."""
+        """Networks, targets and optimiser states, as CPU tensors (loadable on any device)."""
         names = ("encoder", "decoder", "value", "actor", "target_encoder", "target_value")
         state = {n: getattr(self, n).state_dict() for n in names}
         state["critic_opt"] = self.critic_opt.state_dict()
         state["actor_opt"] = self.actor_opt.state_dict()
-        return state
+        return cpu_state(state)
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
-        """Restore what `state_dict` returned."""
+        """Restore what `state_dict` returned (on any device: tensors follow the parameters)."""
         for name, value in state.items():
             getattr(self, name).load_state_dict(value)

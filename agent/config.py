@@ -12,7 +12,8 @@ from typing import Literal
 from pydantic import BaseModel, ConfigDict, Field, PositiveFloat, PositiveInt
 
 Algo = Literal["icac", "cacla", "ddpg"]
-Precision = Literal["fp32", "bf16", "auto"]  # auto: bf16 where the CPU has AMX / AVX-512 BF16
+Precision = Literal["fp32", "bf16", "auto"]  # auto: bf16 where the device has it natively
+Device = Literal["cpu", "cuda", "auto"]  # auto: cuda when torch.cuda.is_available(), else cpu
 
 
 class _Strict(BaseModel):
@@ -124,7 +125,8 @@ class AgentConfig(_Strict):
 
     algo: Algo = "icac"
     seed: int = 0
-    precision: Precision = "fp32"  # learner updates: bf16 autocast on CPU, fp32, or auto
+    device: Device = "auto"  # learner networks' device; auto = cuda when available, else cpu
+    precision: Precision = "fp32"  # learner updates: bf16 autocast, fp32, or auto
     channels_last: bool = True  # learner conv memory format: NHWC, 1.2-2.8x faster on CPU
     compile: bool = False  # torch.compile the update's forward passes (pays in long runs only)
     cae: CAEConfig = CAEConfig()

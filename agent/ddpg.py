@@ -15,7 +15,16 @@ import torch
 
 from icac.agent.config import AgentConfig
 from icac.agent.ddpg_networks import DDPGActor, DDPGCritic
-from icac.agent.networks import MaybeCompiled, autocast, soft_update, to_float_nchw
+from icac.agent.networks import (
+    MaybeCompiled,
+    autocast,
+    cpu_state,
+    place,
+    resolve_device,
+    soft_update,
+    to_device,
+    to_float_nchw,
+)
 from icac.agent.policy import PixelPolicy
 
 if TYPE_CHECKING:
@@ -27,11 +36,10 @@ class DDPGLearner:
 
     def __init__(self, cfg: AgentConfig, obs_shape: tuple[int, int, int], action_dim: int) -> None:
         self.cfg = cfg
-        self.actor = DDPGActor(cfg.ddpg, obs_shape, action_dim)  # θμ
-        self.critic = DDPGCritic(cfg.ddpg, obs_shape, action_dim)  # θQ
-        if cfg.channels_last:
-            self.actor.to(memory_format=torch.channels_last)
-            self.critic.to(memory_format=torch.channels_last)
+        self.device = resolve_device(cfg.device)  # nets are built on the CPU (seeded), then moved
+        cl = cfg.channels_last
+        self.actor = place(DDPGActor(cfg.ddpg, obs_shape, action_dim), self.device, cl)  # θμ
+        self.critic = place(DDPGCritic(cfg.ddpg, obs_shape, action_dim), self.device, cl)  # θQ
         self.target_actor = copy.deepcopy(self.actor).requires_grad_(False)  # θμ'
         self.target_critic = copy.deepcopy(self.critic).requires_grad_(False)  # θQ'
         self.actor_opt = torch.optim.Adam(self.actor.parameters(), lr=cfg.ddpg.lr_actor)
@@ -94,13 +102,12 @@ class DDPGLearner:
 
     def update(self, batch: Batch) -> tuple[np.ndarray, dict[str, float]]:
         """One DDPG update on a sampled minibatch; returns δ (new priorities) and metrics."""
-        x = to_float_nchw(batch.obs, self.cfg.channels_last)
-        next_x = to_float_nchw(batch.next_obs, self.cfg.channels_last)
-        rewards, dones = torch.from_numpy(batch.rewards), torch.from_numpy(batch.dones)
+        dev, cl = self.device, self.cfg.channels_last
+        x, next_x = to_float_nchw(batch.obs, cl, dev), to_float_nchw(batch.next_obs, cl, dev)
+        rewards, dones = to_device(batch.rewards, dev), to_device(batch.dones, dev)
         y = self.td_target(rewards, next_x, dones)
-        td, loss_q = self.critic_step(
-            x, torch.from_numpy(batch.actions), y, torch.from_numpy(batch.weights)
-        )
+        actions, weights = to_device(batch.actions, dev), to_device(batch.weights, dev)
+        td, loss_q = self.critic_step(x, actions, y, weights)
         loss_mu = self.actor_step(x)
         self.soft_update_targets()
         metrics = {
@@ -109,14 +116,14 @@ class DDPGLearner:
             "td_abs_mean": td.abs().mean().item(),
             "v_target_mean": y.mean().item(),
         }
-        return td.numpy(), metrics
+        return td.cpu().numpy(), metrics
 
     def state_dict(self) -> dict[str, Any]:
-        """Networks, targets and optimiser states."""
+        """Networks, targets and optimiser states, as CPU tensors (loadable on any device)."""
         names = ("actor", "critic", "target_actor", "target_critic", "actor_opt", "critic_opt")
-        return {n: getattr(self, n).state_dict() for n in names}
+        return cpu_state({n: getattr(self, n).state_dict() for n in names})
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
-        """Restore what `state_dict` returned."""
+        """Restore what `state_dict` returned (on any device: tensors follow the parameters)."""
         for name, value in state.items():
             getattr(self, name).load_state_dict(value)

@@ -7,28 +7,40 @@ Images enter as uint8 NHWC (as on the wire and in the replay) and are turned int
 from __future__ import annotations
 
 from collections.abc import Callable
-from typing import Literal
+from typing import Any, Literal
 
 import numpy as np
 import torch
 import torch._dynamo.exc
 from torch import nn
 
-from icac.agent.config import AgentConfig, CAEConfig, Precision
+from icac.agent.config import AgentConfig, CAEConfig, Device, Precision
 from icac.agent.ddpg_networks import DDPGActor, DDPGCritic
 
+CPU = torch.device("cpu")
 
-def to_float_nchw(obs: np.ndarray | torch.Tensor, channels_last: bool = False) -> torch.Tensor:
-    """uint8 [N, H, W, C] → float32 [N, C, H, W] in [0, 1] (optionally channels_last memory)."""
+
+def to_float_nchw(
+    obs: np.ndarray | torch.Tensor, channels_last: bool = False, device: torch.device | None = None
+) -> torch.Tensor:
+    """uint8 [N, H, W, C] → float32 [N, C, H, W] in [0, 1] (optionally channels_last memory).
+
+    With `device`, the uint8 images are moved there first (a quarter of the float bytes).
+    """
     obs = torch.as_tensor(obs)
     if obs.dtype != torch.uint8 or obs.dim() != 4:
         raise ValueError(
             f"expected uint8 NHWC images, got {obs.dtype} with shape {tuple(obs.shape)}"
         )
-    x = obs.permute(0, 3, 1, 2).float().div_(255.0)
+    x = obs.to(device, non_blocking=True).permute(0, 3, 1, 2).float().div_(255.0)
     return x.contiguous(
         memory_format=torch.channels_last if channels_last else torch.contiguous_format
     )
+
+
+def to_device(array: np.ndarray, device: torch.device) -> torch.Tensor:
+    """A numpy array as a tensor on `device` (shares memory when that is the CPU)."""
+    return torch.from_numpy(array).to(device, non_blocking=True)
 
 
 def cpu_has_native_bf16() -> bool:
@@ -39,17 +51,37 @@ def cpu_has_native_bf16() -> bool:
     return torch.cpu._is_amx_tile_supported() or torch.cpu._is_avx512_bf16_supported()
 
 
-def resolve_precision(precision: Precision) -> Literal["fp32", "bf16"]:
-    """ "auto" → "bf16" where the CPU computes bf16 natively, else "fp32"; others unchanged."""
-    if precision == "auto":
-        return "bf16" if cpu_has_native_bf16() else "fp32"
-    return precision
+def resolve_device(device: Device) -> torch.device:
+    """ "auto" → cuda when torch.cuda.is_available(), else cpu; "cuda" without a GPU is an error."""
+    if device == "auto":
+        return torch.device("cuda" if torch.cuda.is_available() else "cpu")
+    if device == "cuda" and not torch.cuda.is_available():
+        raise ValueError(
+            'agent.device is "cuda" but torch.cuda.is_available() is False (no GPU, no driver, '
+            f'or a CPU-only torch {torch.__version__}); use device "cpu" or "auto"'
+        )
+    return torch.device(device)
+
+
+def resolve_precision(precision: Precision, device: torch.device = CPU) -> Literal["fp32", "bf16"]:
+    """ "auto" → "bf16" where `device` computes bf16 natively, else "fp32"; others unchanged.
+
+    On cuda that is torch.cuda.is_bf16_supported() without emulation (Ampere and later).
+    """
+    if precision != "auto":
+        return precision
+    if device.type == "cuda":
+        native = torch.cuda.is_bf16_supported(including_emulation=False)
+    else:
+        native = cpu_has_native_bf16()
+    return "bf16" if native else "fp32"
 
 
 def autocast(cfg: AgentConfig) -> torch.autocast:
-    """bf16 autocast on CPU when cfg.precision resolves to "bf16", a no-op context otherwise."""
-    enabled = resolve_precision(cfg.precision) == "bf16"
-    return torch.autocast("cpu", dtype=torch.bfloat16, enabled=enabled)
+    """bf16 autocast on cfg's device when cfg.precision resolves to "bf16", a no-op otherwise."""
+    device = resolve_device(cfg.device)
+    enabled = resolve_precision(cfg.precision, device) == "bf16"
+    return torch.autocast(device.type, dtype=torch.bfloat16, enabled=enabled)
 
 
 class MaybeCompiled:
@@ -143,6 +175,28 @@ class Actor(nn.Module):
     def forward(self, phi: torch.Tensor) -> torch.Tensor:
         """φ [N, phi_dim] → actions [N, |A|]."""
         return self.net(phi)
+
+
+def place(module: nn.Module, device: torch.device, channels_last: bool = False) -> nn.Module:
+    """Move `module` to `device` (in channels_last memory format if asked); returns it."""
+    module.to(device)
+    if channels_last:
+        module.to(memory_format=torch.channels_last)
+    return module
+
+
+def cpu_state(value: Any) -> Any:
+    """A state_dict (nested dicts, lists, tuples) with every tensor moved to the CPU.
+
+    Tensors already on the CPU are returned as they are, not copied.
+    """
+    if isinstance(value, torch.Tensor):
+        return value.cpu()
+    if isinstance(value, dict):
+        return {k: cpu_state(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return type(value)(cpu_state(v) for v in value)
+    return value
 
 
 def soft_update(target: nn.Module, source: nn.Module, tau: float) -> None:

@@ -79,7 +79,7 @@ def fingerprint(cfg: AgentConfig, obs_shape: tuple[int, int, int], action_dim: i
 
 
 def snapshot_of(module: nn.Module, version: int, fp: str, algo: str) -> PolicySnapshot:
-    """Copy a policy module's weights into float32 numpy arrays."""
+    """Copy a policy module's weights, on whatever device, into float32 CPU numpy arrays."""
     tensors = {k: v.detach().float().cpu().numpy().copy() for k, v in module.state_dict().items()}
     return PolicySnapshot(version=version, fingerprint=fp, algo=algo, tensors=tensors)
 

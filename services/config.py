@@ -120,7 +120,9 @@ def build_config(
     """Resolve a run's config: preset defaults, then ``--config FILE`` overrides, then flags.
 
     The file is JSON with any subset of RunConfig's fields (nested objects merge key by key).
-    Precision "auto" is resolved here, on the learner's machine, to "bf16" or "fp32".
+    Device and precision "auto" are resolved here, on the learner's machine: device to "cpu" or
+    "cuda" (an explicit "cuda" must find a GPU), precision to "bf16" where that device computes
+    bf16 natively, else "fp32".
     """
     validate_name(run, "run name")
     agent = preset(preset_name, env).model_copy(update={"algo": algo, "seed": seed})
@@ -139,11 +141,21 @@ def build_config(
         cfg = RunConfig.model_validate(data)
     except ValidationError as err:
         raise ConfigError(f"invalid configuration: {err}") from err
-    if cfg.agent.precision == "auto":  # config.json records what this machine runs
-        from icac.agent.networks import resolve_precision  # torch, only when needed
-
-        cfg.agent.precision = resolve_precision("auto")
+    if cfg.agent.device != "cpu" or cfg.agent.precision == "auto":
+        _resolve_device_and_precision(cfg)  # config.json records what this machine runs
     return cfg
+
+
+def _resolve_device_and_precision(cfg: RunConfig) -> None:
+    """Device and precision "auto" → what runs here; "cuda" without a GPU is a ConfigError."""
+    from icac.agent.networks import resolve_device, resolve_precision  # torch, only when needed
+
+    try:
+        device = resolve_device(cfg.agent.device)
+    except ValueError as err:
+        raise ConfigError(str(err)) from err
+    cfg.agent.device = device.type
+    cfg.agent.precision = resolve_precision(cfg.agent.precision, device)
 
 
 def load_run_config(run_dir: Path) -> RunConfig:

@@ -1,4 +1,7 @@
-"""Precision "auto": bf16 only where the CPU computes bf16 natively; resolved into config.json."""
+"""Precision "auto" on the CPU: bf16 only where it computes bf16 natively; into config.json.
+
+The same rule on cuda is in test_device.py.
+"""
 
 from __future__ import annotations
 
@@ -12,6 +15,7 @@ from icac.services.config import build_config
 
 
 def _cpu(monkeypatch: pytest.MonkeyPatch, *, amx: bool, avx512_bf16: bool) -> None:
+    monkeypatch.setattr(torch.cuda, "is_available", lambda: False)  # device "auto" → the CPU
     monkeypatch.setattr(torch.cpu, "_is_amx_tile_supported", lambda: amx)
     monkeypatch.setattr(torch.cpu, "_is_avx512_bf16_supported", lambda: avx512_bf16)
 
