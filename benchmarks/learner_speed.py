@@ -1,19 +1,21 @@
 """Learner update speed: updates/s of the fast paths against plain fp32 eager torch, same networks.
 
-Run: ``.venv/bin/python benchmarks/learner_speed.py [--preset paper] [--rounds 3] [--updates 2]``.
-Each variant is a LearnerCore (PER replay of --replay synthetic transitions, CACLA update, priority
-update: the whole `train_step`) built from the same preset with only the speed knobs changed:
-precision, channels_last and compile. Variants are timed in interleaved rounds in one process and
-reported as medians, with the ratio to ``fp32-eager``. The update's FLOPs (torch's flop counter)
-and an sgemm rate measured in the same rounds say how close to this CPU's arithmetic limit each
-variant runs. Then every variant applies the same --curve-updates minibatches from the same
-initial weights, and the largest gap of its loss curves to fp32 eager is printed.
+Run: ``.venv/bin/python benchmarks/learner_speed.py [--preset paper] [--rounds 3] [--updates 2]
+[--device cuda]``. Each variant is a LearnerCore (PER replay of --replay synthetic transitions,
+CACLA update, priority update: the whole `train_step`) built from the same preset with only the
+speed knobs changed: precision, channels_last and compile, all on --device. Variants are timed in
+interleaved rounds in one process and reported as medians, with the ratio to ``fp32-eager``. The
+update's FLOPs (torch's flop counter) and an sgemm rate measured in the same rounds on the same
+device say how close to its arithmetic limit each variant runs; on cuda every timed call ends with
+torch.cuda.synchronize(). Then every variant applies the same --curve-updates minibatches from the
+same initial weights, and the largest gap of its loss curves to fp32 eager is printed.
 """
 
 from __future__ import annotations
 
 import argparse
 import time
+from collections.abc import Callable
 
 import numpy as np
 import torch
@@ -23,7 +25,7 @@ from torch.utils.flop_counter import FlopCounterMode
 from icac.agent.cacla import CaclaLearner
 from icac.agent.config import AgentConfig
 from icac.agent.learner_core import LearnerCore
-from icac.agent.networks import cpu_has_native_bf16
+from icac.agent.networks import resolve_device, resolve_precision
 from icac.agent.presets import image_hw, preset
 from icac.agent.replay import Batch, ReplayBuffer
 
@@ -38,9 +40,17 @@ ACTION_DIM, STEPS = 3, 10  # reach: 3 joints, 10-step episodes
 
 
 def config(args: argparse.Namespace, variant: str) -> AgentConfig:
-    cfg = preset(args.preset, "reach").model_copy(update={"algo": "cacla", **KNOBS[variant]})
+    knobs = {"algo": "cacla", "device": args.device, **KNOBS[variant]}
+    cfg = preset(args.preset, "reach").model_copy(update=knobs)
     cfg.replay.capacity = args.replay
     return cfg
+
+
+def device_name(device: torch.device) -> str:
+    """The device, with the GPU's name on cuda."""
+    if device.type == "cuda":
+        return f"cuda ({torch.cuda.get_device_name(device)})"
+    return "cpu"
 
 
 def filled_core(cfg: AgentConfig, obs_shape: tuple[int, int, int], n: int) -> LearnerCore:
@@ -52,10 +62,22 @@ def filled_core(cfg: AgentConfig, obs_shape: tuple[int, int, int], n: int) -> Le
     return core
 
 
-def sgemm_gflops(n: int = 1024, reps: int = 20) -> float:
-    """fp32 matrix multiply rate: a practical ceiling for conv arithmetic on this CPU."""
-    a = torch.randn(n, n)
-    return rate(lambda: a @ a, reps) * 2 * n**3 / 1e9
+def synced(fn: Callable[[], object], device: torch.device) -> Callable[[], None]:
+    """`fn` followed by torch.cuda.synchronize() on cuda, so the clock sees finished work."""
+
+    def call() -> None:
+        fn()
+        if device.type == "cuda":
+            torch.cuda.synchronize(device)
+
+    return call
+
+
+def sgemm_gflops(device: torch.device, reps: int = 20) -> float:
+    """fp32 matrix multiply rate: a practical ceiling for conv arithmetic on this device."""
+    n = 4096 if device.type == "cuda" else 1024  # 1024² is launch overhead on a GPU
+    a = torch.randn(n, n, device=device)
+    return rate(synced(lambda: a @ a, device), reps) * 2 * n**3 / 1e9
 
 
 def update_gflop(core: LearnerCore) -> float:
@@ -106,16 +128,20 @@ def main() -> None:
         "--threads", type=int, default=None, help="torch.set_num_threads (default: torch's)"
     )
     p.add_argument("--profile", action="store_true", help="torch.profiler table of one update each")
+    p.add_argument("--device", default="auto", choices=["cpu", "cuda", "auto"], help="agent.device")
     args = p.parse_args()
     if args.threads is not None:
         torch.set_num_threads(args.threads)
-    variants = args.variants or [v for v in KNOBS if cpu_has_native_bf16() or "bf16" not in v]
+    device = resolve_device(args.device)
+    native_bf16 = resolve_precision("auto", device) == "bf16"
+    variants = args.variants or [v for v in KNOBS if native_bf16 or "bf16" not in v]
     variants = ["fp32-eager", *[v for v in variants if v != "fp32-eager"]]
     obs_shape = (*image_hw(args.preset, "reach"), 3)
     print(machine())
     print(
         f"preset {args.preset}: image {obs_shape[0]}x{obs_shape[1]}, batch "
-        f"{preset(args.preset, 'reach').optim.batch_size}, PER replay {args.replay}, CACLA update"
+        f"{preset(args.preset, 'reach').optim.batch_size}, PER replay {args.replay}, CACLA update, "
+        f"device {device_name(device)}"
     )
 
     cores: dict[str, LearnerCore] = {}
@@ -126,8 +152,10 @@ def main() -> None:
             cores[v].train_step()
         print(f"  {v}: {args.warmup} warm-up updates in {time.perf_counter() - start:.1f} s")
     gflop = update_gflop(cores["fp32-eager"])
-    candidates = {v: (lambda c=c: rate(c.train_step, args.updates)) for v, c in cores.items()}
-    rates = interleaved({**candidates, "sgemm": sgemm_gflops}, args.rounds)
+    candidates = {
+        v: (lambda c=c: rate(synced(c.train_step, device), args.updates)) for v, c in cores.items()
+    }
+    rates = interleaved({**candidates, "sgemm": lambda: sgemm_gflops(device)}, args.rounds)
     for v, c in cores.items():
         failure = c.algo._critic_terms.failure if isinstance(c.algo, CaclaLearner) else None
         if failure:
@@ -152,9 +180,10 @@ def main() -> None:
     if args.profile:
         for v, core in cores.items():
             with torch.profiler.profile() as prof:
-                core.train_step()
+                synced(core.train_step, device)()
             print(f"\nprofile of one update, {v}:")
-            print(prof.key_averages().table(sort_by="self_cpu_time_total", row_limit=8))
+            sort = "self_device_time_total" if device.type == "cuda" else "self_cpu_time_total"
+            print(prof.key_averages().table(sort_by=sort, row_limit=8))
     if args.curve_updates:
         batches = fixed_batches(config(args, "fp32-eager"), obs_shape, args.curve_updates)
         curves = {v: loss_curve(config(args, v), obs_shape, batches) for v in variants}
