@@ -86,7 +86,8 @@ def test_snapshot_reproduces_the_learner_policy_and_versions_only_go_up() -> Non
     assert actor.load(snap0) and actor.version == 0
     with torch.no_grad():
         expected = learner.algo.policy(torch.from_numpy(obs[None]))[0].numpy()
-    np.testing.assert_array_equal(actor.act(obs, np.random.default_rng(0), False), expected)
+    # equal up to float rounding: the learner's convs may use another memory format (channels_last)
+    np.testing.assert_allclose(actor.act(obs, np.random.default_rng(0), False), expected, atol=1e-6)
     for i in range(3):
         learner.ingest(episode(10 + i))
     while learner.can_train():
