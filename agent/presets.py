@@ -1,5 +1,8 @@
 """Named configs: `paper` (Sec. 3.1 exactly), `quick` (same algorithm, CPU-sized), `tiny` (Dot).
 
+`paper` and `quick` run bf16 autocast where the hardware computes bf16 natively (precision
+"auto"); that changes rounding, not the algorithm. `tiny` stays fp32.
+
 The env-specific numbers (image size per preset, updates per transition) live in one table.
 """
 
@@ -42,6 +45,7 @@ def preset(name: PresetName, env: str) -> AgentConfig:
     cfg = AgentConfig()
     cfg.rate.updates_per_transition = spec.updates_per_transition
     if name == "paper":
+        cfg.precision = "auto"  # bf16 only where the CPU (or GPU) computes it natively
         return cfg
     if name == "quick":
         # Same layers and hyperparameters, fewer filters; bf16 only where the CPU computes it

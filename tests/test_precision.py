@@ -43,9 +43,10 @@ def test_explicit_choices_are_kept(monkeypatch: pytest.MonkeyPatch, amx: bool) -
         assert torch.nn.Linear(4, 4)(torch.ones(2, 4)).dtype == torch.float32
 
 
-def test_quick_is_auto_and_paper_is_fp32() -> None:
+def test_quick_and_paper_are_auto_tiny_is_fp32() -> None:
     assert preset("quick", "reach").precision == "auto"
-    assert preset("paper", "reach").precision == "fp32"
+    assert preset("paper", "reach").precision == "auto"  # bf16 where native: 5x (benchmarks.md)
+    assert preset("tiny", "dot").precision == "fp32"  # the learning tests' exact numerics
 
 
 @pytest.mark.parametrize(("amx", "expected"), [(False, "fp32"), (True, "bf16")])
@@ -57,4 +58,6 @@ def test_build_config_records_the_resolved_precision(
     assert cfg.agent.precision == expected
     assert f'"precision": "{expected}"' in cfg.to_json()
     paper = build_config(preset_name="paper", env="reach", reward="dense", algo="icac", seed=0)
-    assert paper.agent.precision == "fp32"
+    assert paper.agent.precision == expected
+    tiny = build_config(preset_name="tiny", env="dot", reward="dense", algo="icac", seed=0)
+    assert tiny.agent.precision == "fp32"
