@@ -82,13 +82,14 @@ class CaclaLearner:
     def critic_step(
         self, x: torch.Tensor, y: torch.Tensor, weights: torch.Tensor
     ) -> tuple[torch.Tensor, torch.Tensor, dict[str, float]]:
-        """Alg. 1 line 14: one Adam step on Σ_i w_i [L_c,i + L_v,i] / B for (ω, ω̃, θV).
+        """Alg. 1 line 14: one Adam step on Σ_i w_i [λ·L_c,i + L_v,i] / B for (ω, ω̃, θV).
 
         Returns φ(s) detached, δ = y − V(φ(s)) (before the step) and the loss terms.
         """
         phi, loss_c, td = self._critic_terms(x, y)
         loss_v = td.pow(2)  # Eq. 6
-        loss = (weights * (loss_c + loss_v)).mean()  # PER importance weights w_i
+        lam = self.cfg.cae.recon_weight
+        loss = (weights * (lam * loss_c + loss_v)).mean()  # PER importance weights w_i
         self.critic_opt.zero_grad(set_to_none=True)
         loss.backward()
         self.critic_opt.step()

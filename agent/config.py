@@ -34,6 +34,7 @@ class CAEConfig(_Strict):
     decoder_filters: tuple[PositiveInt, ...] = (64, 32, 32)
     phi_dim: PositiveInt = 16
     kernel_size: PositiveInt = 3
+    recon_weight: PositiveFloat = 1.0  # λ in λ·L_c + L_v; L_c is a mean over pixels (docs)
 
 
 class HeadsConfig(_Strict):

@@ -153,3 +153,27 @@ def test_reconstruct_and_phi_shapes() -> None:
     recon = learner.reconstruct(obs)
     assert recon.shape == obs.shape and recon.dtype == np.uint8
     assert learner.phi(obs).shape == (3, 16)
+
+
+def test_recon_weight_scales_only_the_reconstruction_term_of_the_critic_loss() -> None:
+    b = make_batch(6)
+    grads = {}
+    for lam in (1.0, 3.0):
+        torch.manual_seed(0)
+        learner = CaclaLearner(tiny_cfg(), OBS, A)
+        learner.cfg.cae.recon_weight = lam
+        x = learner.images(b.obs)
+        y = torch.as_tensor(b.rewards)
+        learner.critic_step(x, y, torch.as_tensor(b.weights))
+        grads[lam] = {
+            name: [p.grad.clone() for p in getattr(learner, name).parameters()]
+            for name in ("decoder", "value", "encoder")
+        }
+    for g1, g3 in zip(grads[1.0]["decoder"], grads[3.0]["decoder"], strict=True):
+        torch.testing.assert_close(g3, 3.0 * g1)  # the decoder sees λ·L_c only
+    for g1, g3 in zip(grads[1.0]["value"], grads[3.0]["value"], strict=True):
+        torch.testing.assert_close(g3, g1)  # the value head sees L_v only
+    assert not all(
+        torch.allclose(g1, g3)
+        for g1, g3 in zip(grads[1.0]["encoder"], grads[3.0]["encoder"], strict=True)
+    )  # the shared encoder sees both
