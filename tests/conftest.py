@@ -21,6 +21,9 @@ import zenoh
 from icac.services.transport import Endpoints, zenoh_config
 
 os.environ.setdefault("MUJOCO_GL", "egl")
+# The suite checks the CPU path (exact comparisons included) on any machine, and so do the
+# processes it starts; the GPU path is exercised by benchmarks/learner_speed.py --device cuda.
+os.environ["CUDA_VISIBLE_DEVICES"] = ""
 
 
 @pytest.fixture
