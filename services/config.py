@@ -134,7 +134,7 @@ def build_config(
     )
     data = base.model_dump()
     if config_file is not None:
-        data = _deep_merge(data, _read_json(config_file))
+        data = deep_merge(data, _read_json(config_file))
     if episodes is not None:
         data["schedule"]["episodes"] = episodes
     try:
@@ -179,11 +179,12 @@ def _read_json(path: Path) -> dict[str, Any]:
     return data
 
 
-def _deep_merge(base: dict[str, Any], override: dict[str, Any]) -> dict[str, Any]:
+def deep_merge(base: dict[str, Any], override: dict[str, Any]) -> dict[str, Any]:
+    """``base`` with ``override`` applied: nested dicts merge key by key, other values replace."""
     merged = dict(base)
     for key, value in override.items():
         if isinstance(value, dict) and isinstance(merged.get(key), dict):
-            merged[key] = _deep_merge(merged[key], value)
+            merged[key] = deep_merge(merged[key], value)
         else:
             merged[key] = value
     return merged

@@ -1,0 +1,107 @@
+"""Does φ stay alive while Deep ICAC / CACLA learns reach? Variants side by side, in process.
+
+For each variant (JSON overrides of the run config's `agent` section) the in-process loop
+(agent/loop.py: the same cores as the distributed system, no Zenoh) trains for --episodes
+episodes. Every --every episodes φ of fixed probe frames is measured: units alive, and the
+held-out R² of linear probes φ → target xy and φ → gripper xy. The last line of each variant is a
+test trial (20 held-out targets, no exploration).
+
+    .venv/bin/python analysis/phi_health.py --episodes 600 \\
+        --variant base '{}' --variant fp32 '{"precision": "fp32"}'
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+
+import numpy as np
+from phi_stats import active_units, probe_frames, probe_r2
+
+from icac.agent.actor_core import ActorCore
+from icac.agent.config import AgentConfig
+from icac.agent.learner_core import LearnerCore
+from icac.agent.loop import evaluate, run_in_process
+from icac.services.config import build_config, deep_merge, env_spec
+from icac.sim_workers.make import make_env
+
+
+class Tracker:
+    """The on_episode hook: every `every` episodes, φ of the probe frames and a table row."""
+
+    def __init__(
+        self,
+        name: str,
+        learner: LearnerCore,
+        probe: tuple[np.ndarray, np.ndarray, np.ndarray],
+        every: int,
+    ) -> None:
+        self.name, self.learner, self.probe, self.every = name, learner, probe, every
+        self.successes: list[bool] = []
+        self.started = time.monotonic()
+
+    def __call__(self, record: dict) -> None:
+        self.successes.append(bool(record["success"]))
+        if record["episode"] % self.every:
+            return
+        obs, targets, grippers = self.probe
+        phi = self.learner.phi(obs)
+        print(
+            f"{self.name:<14}{record['episode']:>8}{self.learner.updates:>8}"
+            f"{active_units(phi):>6}{probe_r2(phi, targets):>10.3f}"
+            f"{probe_r2(phi, grippers):>11.3f}{np.mean(self.successes[-self.every :]):>11.2f}"
+            f"{time.monotonic() - self.started:>6.0f}",
+            flush=True,
+        )
+
+
+def parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="phi_health", description=__doc__.split("\n\n")[0])
+    p.add_argument("--episodes", type=int, default=600)
+    p.add_argument("--every", type=int, default=100)
+    p.add_argument("--reward", choices=["dense", "sparse"], default="sparse")
+    p.add_argument("--algo", choices=["icac", "cacla"], default="icac")
+    p.add_argument("--preset", choices=["paper", "quick", "tiny"], default="quick")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--frames", type=int, default=400, help="probe frames")
+    p.add_argument(
+        "--variant",
+        nargs=2,
+        action="append",
+        metavar=("NAME", "JSON"),
+        help="agent overrides, e.g. base '{}' (repeatable)",
+    )
+    return p
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = parser().parse_args(argv)
+    base = build_config(
+        preset_name=args.preset, env="reach", reward=args.reward, algo=args.algo, seed=args.seed
+    )
+    obs, targets, grippers = probe_frames(base.env, args.frames, seed=12345)
+    action_dim = env_spec("reach").action_dim
+    print(f"{'variant':<14}{'episode':>8}{'updates':>8}{'alive':>6}{'R² target':>10}"
+          f"{'R² gripper':>11}{'train succ':>11}{'s':>6}")  # fmt: skip
+    for name, overrides in args.variant or [("base", "{}")]:
+        merged = deep_merge(base.agent.model_dump(), json.loads(overrides))
+        cfg = AgentConfig.model_validate(merged)
+        env = make_env(base.env)
+        learner = LearnerCore(cfg, base.obs_shape, action_dim)
+        actor = ActorCore(cfg, base.obs_shape, action_dim, env.unwrapped.action_scale_deg)
+        rng = np.random.default_rng(args.seed)
+        tracker = Tracker(name, learner, (obs, targets, grippers), args.every)
+        run_in_process(
+            env, learner, actor, args.episodes, rng, eval_every=10**9, on_episode=tracker
+        )
+        result = evaluate(env, actor, rng, 20)
+        print(f"{name:<14} test trial: return {result['mean_return']:.2f}, "
+              f"success {result['success_rate']:.0%}", flush=True)  # fmt: skip
+        env.close()
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
