@@ -204,7 +204,9 @@ def test_build_config_records_the_resolved_device(
     assert (cfg.agent.device, cfg.agent.precision) == (device, precision)
     assert json.loads(cfg.to_json())["agent"]["device"] == device
     paper = build_config(preset_name="paper", env="reach", reward="dense", algo="icac", seed=0)
-    assert (paper.agent.device, paper.agent.precision) == (device, "fp32")
+    assert (paper.agent.device, paper.agent.precision) == (device, precision)  # auto, as quick
+    tiny = build_config(preset_name="tiny", env="dot", reward="dense", algo="icac", seed=0)
+    assert (tiny.agent.device, tiny.agent.precision) == (device, "fp32")
 
 
 def test_build_config_rejects_cuda_without_a_gpu(
