@@ -79,24 +79,38 @@ def one_thread() -> Iterator[None]:
     torch.set_num_threads(threads)
 
 
-@pytest.mark.slow
-@pytest.mark.usefixtures("one_thread")
-@pytest.mark.parametrize(
-    ("algo", "mode", "margin"), [("cacla", "dense", 3.0), ("icac", "dense", 3.0)]
-)
-def test_learns_dot(algo: str, mode: str, margin: float) -> None:
+def train_and_test(algo: str, mode: str, seed: int) -> list[float]:
+    """400 training episodes in process; the mean returns of the 4 test trials (every 100)."""
     cfg = preset("tiny", "dot")
-    cfg.algo = algo
+    cfg.algo, cfg.seed = algo, seed
     env = DotEnv(reward_mode=mode)
     obs_shape = env.observation_space.shape
     learner = LearnerCore(cfg, obs_shape, 2)
     actor = ActorCore(cfg, obs_shape, 2, env.action_scale_deg)
-    rng = np.random.default_rng(0)
+    rng = np.random.default_rng(seed)
+    records = run_in_process(env, learner, actor, 400, rng, eval_every=100, eval_episodes=20)
+    assert sum(r["kind"] == "episode" for r in records) == 400
+    return [r["mean_return"] for r in records if r["kind"] == "eval"]
+
+
+@pytest.mark.slow
+@pytest.mark.usefixtures("one_thread")
+@pytest.mark.parametrize(("algo", "mode"), [("cacla", "dense"), ("icac", "dense")])
+def test_learns_dot(algo: str, mode: str) -> None:
+    """Two seeds: at least one learns (last two test trials > random + 3), both beat random.
+
+    Within 400 episodes learning is seed-dependent, and which seeds take off changes with the
+    CPU's rounding (AVX2 vs AVX-512): φ's ReLU units die in the first updates, and how many
+    survive decides it (docs/results.md). A broken update learns on neither seed.
+    """
     baseline = random_return(mode, np.random.default_rng(1))
     start = time.perf_counter()
-    records = run_in_process(env, learner, actor, 400, rng, eval_every=100, eval_episodes=20)
-    elapsed = time.perf_counter() - start
-    evals = [r["mean_return"] for r in records if r["kind"] == "eval"]
-    print(f"{algo}/{mode}: random {baseline:.2f}, evals {evals}, {elapsed:.0f} s")
-    assert len(evals) == 4 and sum(r["kind"] == "episode" for r in records) == 400
-    assert np.mean(evals[2:]) > baseline + margin  # the last two test trials
+    finals = []
+    for seed in (0, 1):
+        evals = train_and_test(algo, mode, seed)
+        assert len(evals) == 4
+        finals.append(float(np.mean(evals[2:])))  # the last two test trials
+        print(f"{algo}/{mode} seed {seed}: random {baseline:.2f}, evals {evals}")
+    print(f"{algo}/{mode}: {time.perf_counter() - start:.0f} s")
+    assert max(finals) > baseline + 3.0
+    assert np.mean(finals) > baseline + 1.0
