@@ -76,7 +76,7 @@ class CaclaLearner:
 
     def _target_v_eager(self, next_x: torch.Tensor) -> torch.Tensor:
         """V'(φ'(s')) in fp32 (the forward pass may run under bf16 autocast)."""
-        with autocast(self.cfg):
+        with autocast(self.cfg, self.device):
             return self.target_value(self.target_encoder(next_x)).float()
 
     def critic_step(
@@ -100,7 +100,7 @@ class CaclaLearner:
         self, x: torch.Tensor, y: torch.Tensor
     ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
         """φ(s), the reconstruction loss L_c per sample (Eq. 5) and δ = y − V(φ(s)), in fp32."""
-        with autocast(self.cfg):
+        with autocast(self.cfg, self.device):
             phi = self.encoder(x)
             recon = self.decoder(phi)
             v = self.value(phi)
@@ -115,7 +115,7 @@ class CaclaLearner:
         positive = td > 0
         if not bool(positive.any()):
             return 0.0
-        with autocast(self.cfg):
+        with autocast(self.cfg, self.device):
             pred = self.actor(phi[positive])
         loss = (actions[positive] - pred.float()).pow(2).sum(1).mean()  # Eq. 7
         self.actor_opt.zero_grad(set_to_none=True)

@@ -63,17 +63,17 @@ class DDPGLearner:
 
     def _q_next_eager(self, next_x: torch.Tensor) -> torch.Tensor:
         """Q'(s', μ'(s')) in fp32 (the forward pass may run under bf16 autocast)."""
-        with autocast(self.cfg):
+        with autocast(self.cfg, self.device):
             return self.target_critic(next_x, self.target_actor(next_x)).float()
 
     def _q_eager(self, x: torch.Tensor, actions: torch.Tensor) -> torch.Tensor:
         """Q(s, a) in fp32."""
-        with autocast(self.cfg):
+        with autocast(self.cfg, self.device):
             return self.critic(x, actions).float()
 
     def _q_of_mu_eager(self, x: torch.Tensor) -> torch.Tensor:
         """Q(s, μ(s)) in fp32."""
-        with autocast(self.cfg):
+        with autocast(self.cfg, self.device):
             return self.critic(x, self.actor(x)).float()
 
     def critic_step(

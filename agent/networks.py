@@ -77,9 +77,9 @@ def resolve_precision(precision: Precision, device: torch.device = CPU) -> Liter
     return "bf16" if native else "fp32"
 
 
-def autocast(cfg: AgentConfig) -> torch.autocast:
-    """bf16 autocast on cfg's device when cfg.precision resolves to "bf16", a no-op otherwise."""
-    device = resolve_device(cfg.device)
+def autocast(cfg: AgentConfig, device: torch.device) -> torch.autocast:
+    """bf16 autocast on `device` (the learner's, resolved once) when cfg.precision resolves to
+    "bf16" there, a no-op context otherwise."""
     enabled = resolve_precision(cfg.precision, device) == "bf16"
     return torch.autocast(device.type, dtype=torch.bfloat16, enabled=enabled)
 

@@ -111,10 +111,15 @@ def test_precision_auto_on_cuda_asks_for_native_bf16(
 
 def test_autocast_follows_the_device(monkeypatch: pytest.MonkeyPatch) -> None:
     gpu(monkeypatch, available=True, bf16=True)
-    ctx = autocast(AgentConfig(device="auto", precision="bf16"))
-    assert (ctx.device, ctx.fast_dtype, ctx._enabled) == ("cuda", torch.bfloat16, True)
-    assert not autocast(AgentConfig(device="cuda", precision="fp32"))._enabled
-    assert autocast(AgentConfig(device="cpu", precision="bf16")).device == "cpu"
+
+    def ctx(**kw: str) -> torch.autocast:
+        cfg = AgentConfig(**kw)
+        return autocast(cfg, resolve_device(cfg.device))
+
+    c = ctx(device="auto", precision="bf16")
+    assert (c.device, c.fast_dtype, c._enabled) == ("cuda", torch.bfloat16, True)
+    assert not ctx(device="cuda", precision="fp32")._enabled
+    assert ctx(device="cpu", precision="bf16").device == "cpu"
 
 
 def test_to_float_nchw_on_the_cpu_device_is_unchanged() -> None:

@@ -29,7 +29,7 @@ def test_auto_follows_the_cpu(
 ) -> None:
     _cpu(monkeypatch, amx=amx, avx512_bf16=avx512_bf16)
     assert resolve_precision("auto") == expected
-    with autocast(AgentConfig(precision="auto")):
+    with autocast(AgentConfig(precision="auto"), torch.device("cpu")):
         y = torch.nn.Linear(4, 4)(torch.ones(2, 4))
     assert y.dtype == (torch.bfloat16 if expected == "bf16" else torch.float32)
 
@@ -39,7 +39,7 @@ def test_explicit_choices_are_kept(monkeypatch: pytest.MonkeyPatch, amx: bool) -
     _cpu(monkeypatch, amx=amx, avx512_bf16=amx)
     assert resolve_precision("fp32") == "fp32"
     assert resolve_precision("bf16") == "bf16"
-    with autocast(AgentConfig(precision="fp32")):
+    with autocast(AgentConfig(precision="fp32"), torch.device("cpu")):
         assert torch.nn.Linear(4, 4)(torch.ones(2, 4)).dtype == torch.float32
 
 
