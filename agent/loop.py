@@ -58,6 +58,22 @@ def evaluate(
     }
 
 
+def random_return(env: gym.Env, rng: np.random.Generator, repeats: int) -> float:
+    """Mean return of uniform random actions over `repeats` passes of the held-out targets."""
+    action_shape = env.action_space.shape
+    returns = []
+    for _ in range(repeats):
+        for i in range(env.unwrapped.num_eval_targets):
+            env.reset(options={"eval_target": i})
+            total, done = 0.0, False
+            while not done:
+                action = rng.uniform(-1, 1, action_shape).astype(np.float32)
+                _, r, terminated, truncated, _ = env.step(action)
+                total, done = total + float(r), terminated or truncated
+            returns.append(total)
+    return float(np.mean(returns))
+
+
 def run_in_process(
     env: gym.Env,
     learner: LearnerCore,

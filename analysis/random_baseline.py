@@ -10,6 +10,7 @@ import sys
 
 import numpy as np
 
+from icac.agent.loop import random_return
 from icac.services.config import build_config
 from icac.sim_workers.make import make_env
 
@@ -26,22 +27,12 @@ def main(argv: list[str] | None = None) -> int:
         preset_name=args.preset, env=args.env, reward=args.reward, algo="cacla", seed=args.seed
     )
     env = make_env(cfg.env)
-    env.action_space.seed(args.seed)
     rng = np.random.default_rng(args.seed)
-    trials = []
-    for _ in range(args.repeats):
-        returns = []
-        for target in range(cfg.schedule.eval_episodes):
-            env.reset(seed=int(rng.integers(2**31)), options={"eval_target": target})
-            total, done = 0.0, False
-            while not done:
-                _, r, terminated, truncated, _ = env.step(env.action_space.sample())
-                total, done = total + float(r), terminated or truncated
-            returns.append(total)
-        trials.append(np.mean(returns))
+    n = env.unwrapped.num_eval_targets
+    trials = [random_return(env, rng, repeats=1) for _ in range(args.repeats)]
     print(
         f"{args.env} {args.reward}: uniform random actions, {args.repeats} test trials of "
-        f"{cfg.schedule.eval_episodes} held-out targets: mean return {np.mean(trials):.2f} "
+        f"{n} held-out targets: mean return {np.mean(trials):.2f} "
         f"± {np.std(trials):.2f} (std over trials)"
     )
     env.close()

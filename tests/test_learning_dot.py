@@ -13,7 +13,7 @@ from gymnasium.utils.env_checker import check_env
 
 from icac.agent.actor_core import ActorCore
 from icac.agent.learner_core import LearnerCore
-from icac.agent.loop import run_in_process
+from icac.agent.loop import random_return, run_in_process
 from icac.agent.presets import image_hw, preset
 from icac.sim_workers.dot import EVAL_MARGIN, DotEnv, eval_targets
 from icac.sim_workers.registration import ENV_IDS, register_envs
@@ -56,20 +56,6 @@ def test_dot_rewards_success_and_truncation() -> None:
         assert obs.dtype == np.uint8 and obs[..., 0].max() > 200 and obs[..., 1].max() > 200
 
 
-def random_return(mode: str, rng: np.random.Generator, repeats: int = 5) -> float:
-    """Mean return of uniform random actions on the 20 held-out targets."""
-    env, returns = DotEnv(reward_mode=mode), []
-    for _ in range(repeats):
-        for i in range(env.num_eval_targets):
-            env.reset(options={"eval_target": i})
-            total, done = 0.0, False
-            while not done:
-                _, r, term, trunc, _ = env.step(rng.uniform(-1, 1, 2).astype(np.float32))
-                total, done = total + r, term or trunc
-            returns.append(total)
-    return float(np.mean(returns))
-
-
 @pytest.fixture
 def one_thread() -> Iterator[None]:
     """Tiny convs gain nothing from a second thread, and lose much when the CPUs are shared."""
@@ -103,7 +89,7 @@ def test_learns_dot(algo: str, mode: str) -> None:
     CPU's rounding (AVX2 vs AVX-512): φ's ReLU units die in the first updates, and how many
     survive decides it (docs/results.md). A broken update learns on neither seed.
     """
-    baseline = random_return(mode, np.random.default_rng(1))
+    baseline = random_return(DotEnv(reward_mode=mode), np.random.default_rng(1), repeats=5)
     start = time.perf_counter()
     finals = []
     for seed in (0, 1):
