@@ -34,7 +34,9 @@ class CAEConfig(_Strict):
     decoder_filters: tuple[PositiveInt, ...] = (64, 32, 32)
     phi_dim: PositiveInt = 16
     kernel_size: PositiveInt = 3
-    recon_weight: PositiveFloat = 1.0  # λ in λ·L_c + L_v; L_c is a mean over pixels (docs)
+    # λ in λ·L_c + L_v; L_c is a mean over pixels. The paper gives no weight: with λ = 1 the value
+    # loss alone shapes φ and reach never learned; 1000 was the best of 1, 100, 1000, 6912 (docs)
+    recon_weight: PositiveFloat = 1000.0
 
 
 class HeadsConfig(_Strict):

@@ -61,6 +61,7 @@ def preset(name: PresetName, env: str) -> AgentConfig:
         cfg.cae.decoder_filters = (8, 8, 8)
         cfg.ddpg.conv_filters = (8, 8, 8)
         cfg.optim.batch_size = 32
+        cfg.cae.recon_weight = 1.0  # the Dot tests were tuned with the plain mean
         cfg.optim.gamma = 0.0  # Dot is a contextual bandit: r_t depends on a_t alone (see docs)
         cfg.optim.tau = 0.01
         cfg.optim.lr_actor = 5e-3

@@ -11,10 +11,15 @@ RIDGE = 1e-3
 
 
 def probe_frames(
-    env_cfg: EnvConfig, n: int, seed: int
+    env_cfg: EnvConfig, n: int, seed: int, target_radius: float | None = None
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """n frames, each one random action after a reset: images, target xy, gripper xy."""
+    """n frames, each one random action after a reset: images, target xy, gripper xy.
+
+    `target_radius` (m) redraws the reach target at another size (the env's own otherwise).
+    """
     env = make_env(env_cfg).unwrapped
+    if target_radius is not None:
+        env.model.geom_size[env.model.geom("target").id, 0] = target_radius
     rng = np.random.default_rng(seed)
     obs, targets, grippers = [], [], []
     for _ in range(n):

@@ -50,5 +50,7 @@ def test_presets_follow_the_paper_where_they_should() -> None:
     quick = preset("quick", "reach")
     assert image_hw("quick", "reach") == (48, 48)
     assert quick.optim == AgentConfig().optim and quick.replay == AgentConfig().replay
+    assert quick.cae.recon_weight == AgentConfig().cae.recon_weight == 1000.0  # ours (docs)
+    assert preset("tiny", "dot").cae.recon_weight == 1.0
     with pytest.raises(ValueError, match="unknown env"):
         preset("paper", "pong")

@@ -101,10 +101,14 @@ def test_episode_truncates_after_ten_steps(env: ReachEnv) -> None:
         assert not terminated and truncated == (step == MAX_STEPS)
 
 
-def red_centroid(image: np.ndarray) -> np.ndarray:
+def red_pixels(image: np.ndarray) -> np.ndarray:
+    """Mask of the target's red pixels in an RGB image."""
     rgb = image.astype(int)
-    red = (rgb[..., 0] > 150) & (rgb[..., 1] < 80) & (rgb[..., 2] < 80)
-    rows, cols = np.nonzero(red)
+    return (rgb[..., 0] > 150) & (rgb[..., 1] < 80) & (rgb[..., 2] < 80)
+
+
+def red_centroid(image: np.ndarray) -> np.ndarray:
+    rows, cols = np.nonzero(red_pixels(image))
     assert len(rows) >= 4, "the red target must be visible"
     return np.array([cols.mean(), rows.mean()])
 
@@ -120,3 +124,11 @@ def test_red_pixel_centroid_follows_the_target(env: ReachEnv) -> None:
         metres_per_image = 2 * (1.05 - 0.04) * math.tan(math.radians(45 / 2))
         expected = np.array([xy[0] - xy0[0], -(xy[1] - xy0[1])]) * 84 / metres_per_image
         np.testing.assert_allclose(px - px0, expected, atol=2.0)
+
+
+def test_target_covers_enough_pixels_for_the_autoencoder_at_48x48() -> None:
+    # a 2 cm target (2x2 pixels here) was never encoded by the CAE (docs/results.md)
+    small = ReachEnv(image_size=(48, 48))
+    counts = [red_pixels(small.reset(seed=s)[0]).sum() for s in range(7)]
+    small.close()
+    assert np.median(counts) >= 20, counts  # the arm above can hide part of it: the median

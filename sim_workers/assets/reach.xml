@@ -69,9 +69,11 @@
       </body>
     </body>
 
-    <!-- red cylinder target (radius 2 cm, height 4 cm) standing on the table; placed by the env -->
+    <!-- red cylinder target (radius 5 cm, height 4 cm) standing on the table; placed by the env.
+         The paper gives no size; at 2 cm (2x2 pixels at 48x48) the CAE never encoded it
+         (docs/results.md) -->
     <body name="target" mocap="true" pos="0.3 0 0.02">
-      <geom name="target" type="cylinder" size="0.02 0.02" rgba="0.9 0.05 0.05 1"/>
+      <geom name="target" type="cylinder" size="0.05 0.02" rgba="0.9 0.05 0.05 1"/>
     </body>
   </worldbody>
 

@@ -1,0 +1,68 @@
+"""Can the CAE alone find the reach target? Reconstruction-only training, probed as it goes.
+
+Trains the encoder and decoder of a preset on L_c (Eq. 5) alone — no value loss, no RL — on
+rendered reach frames (random targets, random arm poses), Adam at the critic's learning rate, and
+prints every --every updates the φ units alive, L_c on probe frames and the held-out R² of linear
+probes φ → target xy and φ → gripper xy. `--target-radius` redraws the target at another size:
+this is how we found that a 2 cm target (2×2 pixels at 48×48) is never encoded and a 5 cm one is.
+
+    .venv/bin/python analysis/cae_probe.py --updates 2000 --target-radius 0.02
+    .venv/bin/python analysis/cae_probe.py --updates 2000
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+import numpy as np
+import torch
+from phi_stats import active_units, probe_frames, probe_r2
+
+from icac.agent.networks import Decoder, Encoder, autocast, to_float_nchw
+from icac.services.config import build_config
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(prog="cae_probe", description=__doc__.split("\n\n")[0])
+    p.add_argument("--updates", type=int, default=2000)
+    p.add_argument("--every", type=int, default=250)
+    p.add_argument("--preset", choices=["paper", "quick"], default="quick")
+    p.add_argument("--target-radius", type=float, default=None, help="m (default: the env's)")
+    p.add_argument("--frames", type=int, default=3000, help="frames rendered (600 probe)")
+    p.add_argument("--seed", type=int, default=0)
+    args = p.parse_args(argv)
+    if args.frames <= 600:
+        p.error("--frames must exceed the 600 probe frames")
+    cfg = build_config(
+        preset_name=args.preset, env="reach", reward="sparse", algo="icac", seed=args.seed
+    )
+    obs, targets, grippers = probe_frames(cfg.env, args.frames, args.seed + 1, args.target_radius)
+    probe, train = to_float_nchw(obs[:600]), obs[600:]
+    torch.manual_seed(args.seed)
+    encoder, decoder = Encoder(cfg.agent.cae, cfg.obs_shape), Decoder(cfg.agent.cae, cfg.obs_shape)
+    params = [*encoder.parameters(), *decoder.parameters()]
+    opt = torch.optim.Adam(params, lr=cfg.agent.optim.lr_critic)
+    rng, cpu = np.random.default_rng(args.seed), torch.device("cpu")
+    print(f"{'updates':>8}{'alive':>6}{'L_c':>10}{'R² target':>10}{'R² gripper':>11}")
+    for update in range(args.updates + 1):
+        if update % args.every == 0:
+            with torch.no_grad():
+                phi = encoder(probe)
+                loss_c = (decoder(phi) - probe).pow(2).mean().item()
+            phi_np = phi.numpy()
+            print(f"{update:>8}{active_units(phi_np):>6}{loss_c:>10.5f}"
+                  f"{probe_r2(phi_np, targets[:600]):>10.3f}"
+                  f"{probe_r2(phi_np, grippers[:600]):>11.3f}", flush=True)  # fmt: skip
+        x = to_float_nchw(train[rng.integers(len(train), size=cfg.agent.optim.batch_size)])
+        with autocast(cfg.agent, cpu):
+            recon = decoder(encoder(x))
+        loss = (recon.float() - x).pow(2).mean()  # Eq. 5, mean over pixels
+        opt.zero_grad(set_to_none=True)
+        loss.backward()
+        opt.step()
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
