@@ -3,8 +3,8 @@
 Computes φ of rendered reach frames (random targets, random arm poses) with the encoder of a run's
 checkpoint and with a freshly initialised encoder of the same config, fits ridge regressions
 φ → target (x, y) and φ → gripper (x, y) on 75 % of the frames and prints R² on the rest, with
-the number of φ units that are not dead. A φ that cannot locate the target cannot drive a
-reaching policy.
+the number of φ units that are not dead and the median distance between two frames' φ (the
+scale the ITM's e_max acts on). A φ that cannot locate the target cannot drive a reaching policy.
 
     .venv/bin/python analysis/phi_probe.py RUN_DIR [--frames 800]
 """
@@ -15,11 +15,19 @@ import argparse
 import sys
 from pathlib import Path
 
+import numpy as np
 from phi_stats import active_units, probe_frames, probe_r2
 
 from icac.agent.cacla import CaclaLearner
 from icac.services.checkpoint import load_checkpoint
 from icac.services.config import ConfigError, env_spec, load_run_config
+
+
+def median_distance(phi: np.ndarray) -> float:
+    """Median Euclidean distance between the φ of two frames (the ITM's e_max is on this scale)."""
+    gaps = phi[:, None, :] - phi[None, :, :]
+    upper = np.triu_indices(len(phi), k=1)
+    return float(np.median(np.linalg.norm(gaps, axis=-1)[upper]))
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -43,12 +51,15 @@ def main(argv: list[str] | None = None) -> int:
     trained.load_state_dict(state["core"]["algo"])
     obs, targets, grippers = probe_frames(cfg.env, args.frames, args.seed)
     print(f"{args.run_dir}: {state['core']['updates']} updates, {len(obs)} frames")
-    print(f"{'encoder':<22}{'R² target xy':>14}{'R² gripper xy':>15}{'active φ units':>16}")
+    print(
+        f"{'encoder':<22}{'R² target xy':>14}{'R² gripper xy':>15}{'active φ units':>16}"
+        f"{'median ‖φi − φj‖':>18}"
+    )
     for name, learner in (("fresh (init)", fresh), ("trained (checkpoint)", trained)):
         phi = learner.phi(obs)
         print(
             f"{name:<22}{probe_r2(phi, targets):>14.3f}{probe_r2(phi, grippers):>15.3f}"
-            f"{active_units(phi):>16d}"
+            f"{active_units(phi):>16d}{median_distance(phi):>18.2f}"
         )
     return 0
 
