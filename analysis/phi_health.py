@@ -3,8 +3,8 @@
 For each variant (JSON overrides of the run config's `agent` section) the in-process loop
 (agent/loop.py: the same cores as the distributed system, no Zenoh) trains for --episodes
 episodes. Every --every episodes φ of fixed probe frames is measured: units alive, and the
-held-out R² of linear probes φ → target xy and φ → gripper xy. The last line of each variant is a
-test trial (20 held-out targets, no exploration).
+held-out R² of linear probes φ → target xy and φ → gripper xy. The last lines of each variant are
+its test trials (20 held-out targets, no exploration; every --test-every episodes or at the end).
 
     .venv/bin/python analysis/phi_health.py --episodes 600 \\
         --variant base '{}' --variant fp32 '{"precision": "fp32"}'
@@ -23,7 +23,7 @@ from phi_stats import active_units, probe_frames, probe_r2
 from icac.agent.actor_core import ActorCore
 from icac.agent.config import AgentConfig
 from icac.agent.learner_core import LearnerCore
-from icac.agent.loop import evaluate, run_in_process
+from icac.agent.loop import run_in_process
 from icac.services.config import build_config, deep_merge, env_spec
 from icac.sim_workers.make import make_env
 
@@ -67,6 +67,12 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--frames", type=int, default=400, help="probe frames")
     p.add_argument(
+        "--test-every",
+        type=int,
+        default=None,
+        help="episodes between test trials (default: at the end)",
+    )
+    p.add_argument(
         "--variant",
         nargs=2,
         action="append",
@@ -93,12 +99,19 @@ def main(argv: list[str] | None = None) -> int:
         actor = ActorCore(cfg, base.obs_shape, action_dim, env.unwrapped.action_scale_deg)
         rng = np.random.default_rng(args.seed)
         tracker = Tracker(name, learner, (obs, targets, grippers), args.every)
-        run_in_process(
-            env, learner, actor, args.episodes, rng, eval_every=10**9, on_episode=tracker
+        records = run_in_process(
+            env,
+            learner,
+            actor,
+            args.episodes,
+            rng,
+            eval_every=args.test_every or args.episodes,
+            on_episode=tracker,
         )
-        result = evaluate(env, actor, rng, 20)
-        print(f"{name:<14} test trial: return {result['mean_return']:.2f}, "
-              f"success {result['success_rate']:.0%}", flush=True)  # fmt: skip
+        for r in records:
+            if r["kind"] == "eval":
+                print(f"{name:<14} test trial at {r['episode']}: return {r['mean_return']:.2f}, "
+                      f"success {r['success_rate']:.0%}", flush=True)  # fmt: skip
         env.close()
     return 0
 
