@@ -173,7 +173,9 @@ def emulator() -> Iterator[MX64Emulator]:
 
 @pytest.fixture
 def bus(emulator: MX64Emulator) -> Iterator[DynamixelBus]:
-    b = DynamixelBus(emulator.path, 1_000_000, retries=0)
+    # retries as on a real bus: on a loaded 2-core host the emulator thread can miss the SDK's
+    # ~34 ms status timeout once (CI saw it); faults are injected for every try where it matters
+    b = DynamixelBus(emulator.path, 1_000_000, retries=2)
     b.open()
     yield b
     b.close()
@@ -238,14 +240,16 @@ def test_torque_off_servo_does_not_move(emulator, bus):
 
 
 def test_corrupted_status_packet_is_a_clear_error(emulator, bus):
-    emulator.corrupt = 1
-    with pytest.raises(RobotError, match=r"servo 21: .*Incorrect status packet.*read address 36"):
+    emulator.corrupt = 3  # every try of the fixture's bus
+    with pytest.raises(
+        RobotError, match=r"servo 21: .*Incorrect status packet.*read address 36 after 3 tries"
+    ):
         bus.read2(21, ADDR_PRESENT_POSITION)
 
 
 def test_missing_status_packet_is_a_clear_error(emulator, bus):
-    emulator.mute = 1
-    with pytest.raises(RobotError, match=r"servo 21: .*no status packet.*1 tries"):
+    emulator.mute = 3  # every try of the fixture's bus
+    with pytest.raises(RobotError, match=r"servo 21: .*no status packet.*3 tries"):
         bus.read2(21, ADDR_PRESENT_POSITION)
 
 
