@@ -18,6 +18,7 @@ from dataclasses import dataclass, field
 import dynamixel_sdk as sdk
 import numpy as np
 import pytest
+from dynamixel_sdk import port_handler
 
 from icac.robot_worker.config import RobotConfig
 from icac.robot_worker.dynamixel_backend import (
@@ -165,7 +166,11 @@ class MX64Emulator:
 
 
 @pytest.fixture
-def emulator() -> Iterator[MX64Emulator]:
+def emulator(monkeypatch: pytest.MonkeyPatch) -> Iterator[MX64Emulator]:
+    # The SDK waits 2 x LATENCY_TIMER (16 ms, a USB adapter's latency) + 2 ms for a status
+    # packet; the emulator is a Python thread behind a pty, and on a loaded 2-core host it
+    # missed that twice in CI. 100 ms keeps every timeout well under a second.
+    monkeypatch.setattr(port_handler, "LATENCY_TIMER", 100)
     emu = MX64Emulator(ids=(21, 27, 29))
     yield emu
     emu.close()
