@@ -35,7 +35,7 @@ class CAEConfig(_Strict):
     phi_dim: PositiveInt = 16
     kernel_size: PositiveInt = 3
     # λ in λ·L_c + L_v; L_c is a mean over pixels. The paper gives no weight: with λ = 1 the value
-    # loss alone shapes φ and reach never learned; 1000 was the best of 1, 100, 1000, 6912 (docs)
+    # loss alone shapes φ and reach never learned; 1000 was the best of 1, 1000, 6912 (docs)
     recon_weight: PositiveFloat = 1000.0
 
 
