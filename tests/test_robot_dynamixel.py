@@ -169,7 +169,7 @@ class MX64Emulator:
 def emulator(monkeypatch: pytest.MonkeyPatch) -> Iterator[MX64Emulator]:
     # The SDK waits 2 x LATENCY_TIMER (16 ms, a USB adapter's latency) + 2 ms for a status
     # packet; the emulator is a Python thread behind a pty, and on a loaded 2-core host it
-    # missed that twice in CI. 100 ms keeps every timeout well under a second.
+    # missed that twice in CI. 100 ms (~200 ms per status) is the fix for every test here.
     monkeypatch.setattr(port_handler, "LATENCY_TIMER", 100)
     emu = MX64Emulator(ids=(21, 27, 29))
     yield emu
@@ -178,9 +178,7 @@ def emulator(monkeypatch: pytest.MonkeyPatch) -> Iterator[MX64Emulator]:
 
 @pytest.fixture
 def bus(emulator: MX64Emulator) -> Iterator[DynamixelBus]:
-    # retries as on a real bus: on a loaded 2-core host the emulator thread can miss the SDK's
-    # ~34 ms status timeout once (CI saw it); faults are injected for every try where it matters
-    b = DynamixelBus(emulator.path, 1_000_000, retries=2)
+    b = DynamixelBus(emulator.path, 1_000_000, retries=0)
     b.open()
     yield b
     b.close()
@@ -245,16 +243,14 @@ def test_torque_off_servo_does_not_move(emulator, bus):
 
 
 def test_corrupted_status_packet_is_a_clear_error(emulator, bus):
-    emulator.corrupt = 3  # every try of the fixture's bus
-    with pytest.raises(
-        RobotError, match=r"servo 21: .*Incorrect status packet.*read address 36 after 3 tries"
-    ):
+    emulator.corrupt = 1
+    with pytest.raises(RobotError, match=r"servo 21: .*Incorrect status packet.*read address 36"):
         bus.read2(21, ADDR_PRESENT_POSITION)
 
 
 def test_missing_status_packet_is_a_clear_error(emulator, bus):
-    emulator.mute = 3  # every try of the fixture's bus
-    with pytest.raises(RobotError, match=r"servo 21: .*no status packet.*3 tries"):
+    emulator.mute = 1
+    with pytest.raises(RobotError, match=r"servo 21: .*no status packet.*1 tries"):
         bus.read2(21, ADDR_PRESENT_POSITION)
 
 
