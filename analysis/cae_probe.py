@@ -22,6 +22,8 @@ from phi_stats import active_units, probe_frames, probe_r2
 from icac.agent.networks import Decoder, Encoder, autocast, to_float_nchw
 from icac.services.config import build_config
 
+PROBE = 600  # the first frames rendered are probed, never trained on
+
 
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(prog="cae_probe", description=__doc__.split("\n\n")[0])
@@ -29,16 +31,17 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--every", type=int, default=250)
     p.add_argument("--preset", choices=["paper", "quick"], default="quick")
     p.add_argument("--target-radius", type=float, default=None, help="m (default: the env's)")
-    p.add_argument("--frames", type=int, default=3000, help="frames rendered (600 probe)")
+    p.add_argument("--frames", type=int, default=3000, help=f"frames rendered ({PROBE} probe)")
     p.add_argument("--seed", type=int, default=0)
     args = p.parse_args(argv)
-    if args.frames <= 600:
-        p.error("--frames must exceed the 600 probe frames")
+    if args.frames <= PROBE:
+        p.error(f"--frames must exceed the {PROBE} probe frames")
     cfg = build_config(
         preset_name=args.preset, env="reach", reward="sparse", algo="icac", seed=args.seed
     )
     obs, targets, grippers = probe_frames(cfg.env, args.frames, args.seed + 1, args.target_radius)
-    probe, train = to_float_nchw(obs[:600]), obs[600:]
+    probe, train = to_float_nchw(obs[:PROBE]), obs[PROBE:]
+    targets, grippers = targets[:PROBE], grippers[:PROBE]
     torch.manual_seed(args.seed)
     encoder, decoder = Encoder(cfg.agent.cae, cfg.obs_shape), Decoder(cfg.agent.cae, cfg.obs_shape)
     params = [*encoder.parameters(), *decoder.parameters()]
@@ -52,8 +55,8 @@ def main(argv: list[str] | None = None) -> int:
                 loss_c = (decoder(phi) - probe).pow(2).mean().item()
             phi_np = phi.numpy()
             print(f"{update:>8}{active_units(phi_np):>6}{loss_c:>10.5f}"
-                  f"{probe_r2(phi_np, targets[:600]):>10.3f}"
-                  f"{probe_r2(phi_np, grippers[:600]):>11.3f}", flush=True)  # fmt: skip
+                  f"{probe_r2(phi_np, targets):>10.3f}"
+                  f"{probe_r2(phi_np, grippers):>11.3f}", flush=True)  # fmt: skip
         x = to_float_nchw(train[rng.integers(len(train), size=cfg.agent.optim.batch_size)])
         with autocast(cfg.agent, cpu):
             recon = decoder(encoder(x))
