@@ -83,12 +83,12 @@ def run_in_process(
     *,
     eval_every: int = 250,
     eval_episodes: int = 20,
-    on_episode: Callable[[dict[str, Any]], None] | None = None,
+    on_record: Callable[[dict[str, Any]], None] | None = None,
 ) -> list[dict[str, Any]]:
     """Train for `episodes` episodes; every `eval_every` of them, evaluate. Returns metric records.
 
     Records are {"kind": "episode", ...} per training episode and {"kind": "eval", ...} per test
-    trial; `on_episode` is called with each episode record.
+    trial; `on_record` is called with each record as it is made.
     """
     records: list[dict[str, Any]] = []
     actor.load(learner.policy_snapshot())
@@ -113,10 +113,12 @@ def run_in_process(
             "updates": learner.updates,
             **metrics,
         }
-        records.append(record)
-        if on_episode is not None:
-            on_episode(record)
+        new = [record]
         if e % eval_every == 0:
             result = evaluate(env, actor, rng, eval_episodes)
-            records.append({"kind": "eval", "episode": e, "updates": learner.updates, **result})
+            new.append({"kind": "eval", "episode": e, "updates": learner.updates, **result})
+        for r in new:
+            records.append(r)
+            if on_record is not None:
+                on_record(r)
     return records

@@ -29,7 +29,8 @@ from icac.sim_workers.make import make_env
 
 
 class Tracker:
-    """The on_episode hook: every `every` episodes, φ of the probe frames and a table row."""
+    """The on_record hook: every `every` episodes, φ of the probe frames and a table row; each
+    test trial as it ends."""
 
     def __init__(
         self,
@@ -43,6 +44,11 @@ class Tracker:
         self.started = time.monotonic()
 
     def __call__(self, record: dict) -> None:
+        if record["kind"] == "eval":
+            ret, succ = record["mean_return"], record["success_rate"]
+            print(f"{self.name:<14} test trial at {record['episode']}: return {ret:.2f}, "
+                  f"success {succ:.0%}", flush=True)  # fmt: skip
+            return
         self.successes.append(bool(record["success"]))
         if record["episode"] % self.every:
             return
@@ -99,19 +105,15 @@ def main(argv: list[str] | None = None) -> int:
         actor = ActorCore(cfg, base.obs_shape, action_dim, env.unwrapped.action_scale_deg)
         rng = np.random.default_rng(args.seed)
         tracker = Tracker(name, learner, (obs, targets, grippers), args.every)
-        records = run_in_process(
+        run_in_process(
             env,
             learner,
             actor,
             args.episodes,
             rng,
             eval_every=args.test_every or args.episodes,
-            on_episode=tracker,
+            on_record=tracker,
         )
-        for r in records:
-            if r["kind"] == "eval":
-                print(f"{name:<14} test trial at {r['episode']}: return {r['mean_return']:.2f}, "
-                      f"success {r['success_rate']:.0%}", flush=True)  # fmt: skip
         env.close()
     return 0
 

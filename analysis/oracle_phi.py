@@ -1,0 +1,115 @@
+"""Is the representation or the control side what limits reach? CACLA on an oracle φ, in process.
+
+The encoder is replaced by a fixed function of the image that reads the target's position
+exactly: the centroid of the red target pixels, (x, y) in [−1, 1], in φ's first two units (the
+rest are 0). Everything else is the in-process loop of agent/loop.py with the run config: the
+value head, the actor, Eqs. 6–7, PER, the rate limiter, exploration and the test trials. If the
+test return stays low with this φ, the learned representation is not what holds reach back.
+
+    .venv/bin/python analysis/oracle_phi.py --episodes 3000 --test-every 250 \\
+        --variant upt01 '{}' --variant upt1 '{"rate": {"updates_per_transition": 1.0}}'
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from unittest import mock
+
+import numpy as np
+import torch
+from torch import nn
+
+from icac.agent import cacla, policy
+from icac.agent.actor_core import ActorCore
+from icac.agent.config import AgentConfig, CAEConfig
+from icac.agent.learner_core import LearnerCore
+from icac.agent.loop import run_in_process
+from icac.services.config import RunConfig, build_config, deep_merge, env_spec
+from icac.sim_workers.make import make_env
+
+
+class OracleEncoder(nn.Module):
+    """Float NCHW images in [0, 1] → φ = (target centroid x, y in [−1, 1], 0, …, 0)."""
+
+    def __init__(self, cae: CAEConfig, obs_shape: tuple[int, int, int]) -> None:
+        super().__init__()
+        h, w, _ = obs_shape
+        self.phi_dim = cae.phi_dim
+        self.register_buffer("cols", torch.linspace(-1.0, 1.0, w), persistent=False)
+        self.register_buffer("rows", torch.linspace(1.0, -1.0, h), persistent=False)
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        x = x.float()
+        red = ((x[:, 0] > 150 / 255) & (x[:, 1] < 80 / 255) & (x[:, 2] < 80 / 255)).float()
+        count = red.sum((1, 2)).clamp(min=1.0)
+        cx = (red * self.cols).sum((1, 2)) / count
+        cy = (red * self.rows[:, None]).sum((1, 2)) / count
+        phi = torch.zeros(len(x), self.phi_dim, dtype=x.dtype, device=x.device)
+        phi[:, 0], phi[:, 1] = cx, cy
+        return phi
+
+
+def parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="oracle_phi", description=__doc__.split("\n\n")[0])
+    p.add_argument("--episodes", type=int, default=3000)
+    p.add_argument("--every", type=int, default=250, help="episodes between progress lines")
+    p.add_argument("--test-every", type=int, default=250)
+    p.add_argument("--reward", choices=["dense", "sparse"], default="sparse")
+    p.add_argument("--preset", choices=["paper", "quick", "tiny"], default="quick")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument(
+        "--variant",
+        nargs=2,
+        action="append",
+        metavar=("NAME", "JSON"),
+        help="agent overrides, e.g. base '{}' (repeatable)",
+    )
+    return p
+
+
+def run_variant(name: str, cfg: AgentConfig, base: RunConfig, args: argparse.Namespace) -> None:
+    """Train one variant with the oracle encoder; print progress and each test trial."""
+    action_dim = env_spec("reach").action_dim
+    with (
+        mock.patch.object(cacla, "Encoder", OracleEncoder),
+        mock.patch.object(policy, "Encoder", OracleEncoder),
+    ):
+        learner = LearnerCore(cfg, base.obs_shape, action_dim)
+        env = make_env(base.env)
+        actor = ActorCore(cfg, base.obs_shape, action_dim, env.unwrapped.action_scale_deg)
+    started, successes = time.monotonic(), []
+
+    def show(record: dict) -> None:
+        if record["kind"] == "eval":
+            print(f"{name:<10} test trial at {record['episode']}: return "
+                  f"{record['mean_return']:.2f}", flush=True)  # fmt: skip
+            return
+        successes.append(record["success"])
+        if record["episode"] % args.every == 0:
+            print(f"{name:<10} episode {record['episode']:>6} updates {learner.updates:>6} "
+                  f"train succ {np.mean(successes[-args.every:]):.2f} "
+                  f"{time.monotonic() - started:.0f} s", flush=True)  # fmt: skip
+
+    rng = np.random.default_rng(args.seed)
+    run_in_process(
+        env, learner, actor, args.episodes, rng, eval_every=args.test_every, on_record=show
+    )
+    env.close()
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = parser().parse_args(argv)
+    base = build_config(
+        preset_name=args.preset, env="reach", reward=args.reward, algo="cacla", seed=args.seed
+    )
+    for name, overrides in args.variant or [("base", "{}")]:
+        merged = deep_merge(base.agent.model_dump(), json.loads(overrides))
+        run_variant(name, AgentConfig.model_validate(merged), base, args)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
