@@ -6,6 +6,9 @@ rest are 0). Everything else is the in-process loop of agent/loop.py with the ru
 value head, the actor, Eqs. 6–7, PER, the rate limiter, exploration and the test trials. If the
 test return stays low with this φ, the learned representation is not what holds reach back.
 
+At the end, for each held-out target: how far the policy's action misses it, and how many
+training successes (with exploration) happened within NEAR m of it over the whole run.
+
     .venv/bin/python analysis/oracle_phi.py --episodes 3000 --test-every 250 \\
         --variant upt01 '{}' --variant upt1 '{"rate": {"updates_per_transition": 1.0}}'
 """
@@ -16,8 +19,10 @@ import argparse
 import json
 import sys
 import time
+from typing import Any
 from unittest import mock
 
+import gymnasium as gym
 import numpy as np
 import torch
 from torch import nn
@@ -52,6 +57,42 @@ class OracleEncoder(nn.Module):
         return phi
 
 
+NEAR = 0.06  # m: "near a held-out target" in the final report
+
+
+class SuccessLog(gym.Wrapper):
+    """Records the target position of every successful training step (test trials excluded)."""
+
+    def __init__(self, env: gym.Env) -> None:
+        super().__init__(env)
+        self.targets: list[np.ndarray] = []
+        self._testing = False
+
+    def reset(self, **kwargs: Any) -> tuple[np.ndarray, dict[str, Any]]:
+        self._testing = "eval_target" in (kwargs.get("options") or {})
+        return self.env.reset(**kwargs)
+
+    def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
+        result = self.env.step(action)
+        if result[4]["success"] and not self._testing:
+            self.targets.append(np.asarray(result[4]["target"], dtype=np.float64))
+        return result
+
+
+def report(name: str, env: SuccessLog, actor: ActorCore, rng: np.random.Generator) -> None:
+    """Per held-out target: the policy's miss (one step from reset), training successes near it."""
+    held_out = env.unwrapped.eval_targets.positions
+    stored = np.array(env.targets).reshape(-1, 2)
+    radius = env.unwrapped.success_radius
+    for i, target in enumerate(held_out):
+        obs, _ = env.reset(options={"eval_target": i})
+        *_, info = env.step(actor.act(obs, rng, explore=False))
+        near = int((np.linalg.norm(stored - target, axis=1) < NEAR).sum())
+        hit = "hit " if info["distance"] < radius else "miss"
+        print(f"{name:<10} target {i:>2} ({target[0]:+.2f}, {target[1]:+.2f}) {hit} "
+              f"{info['distance']:.2f} m, {near:>4} training successes near it")  # fmt: skip
+
+
 def parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="oracle_phi", description=__doc__.split("\n\n")[0])
     p.add_argument("--episodes", type=int, default=3000)
@@ -78,7 +119,7 @@ def run_variant(name: str, cfg: AgentConfig, base: RunConfig, args: argparse.Nam
         mock.patch.object(policy, "Encoder", OracleEncoder),
     ):
         learner = LearnerCore(cfg, base.obs_shape, action_dim)
-        env = make_env(base.env)
+        env = SuccessLog(make_env(base.env))
         actor = ActorCore(cfg, base.obs_shape, action_dim, env.unwrapped.action_scale_deg)
     started, successes = time.monotonic(), []
 
@@ -97,6 +138,7 @@ def run_variant(name: str, cfg: AgentConfig, base: RunConfig, args: argparse.Nam
     run_in_process(
         env, learner, actor, args.episodes, rng, eval_every=args.test_every, on_record=show
     )
+    report(name, env, actor, rng)
     env.close()
 
 

@@ -65,6 +65,23 @@ def one_thread() -> Iterator[None]:
     torch.set_num_threads(threads)
 
 
+def test_in_process_hook_sees_every_record_as_it_is_made() -> None:
+    cfg = preset("tiny", "dot")
+    env = DotEnv()
+    obs_shape = env.observation_space.shape
+    learner = LearnerCore(cfg, obs_shape, 2)
+    actor = ActorCore(cfg, obs_shape, 2, env.action_scale_deg)
+    seen: list[tuple[str, int, int]] = []
+    records = run_in_process(
+        env, learner, actor, 6, np.random.default_rng(0), eval_every=3, eval_episodes=2,
+        on_record=lambda r: seen.append((r["kind"], r["episode"], learner.updates)),
+    )  # fmt: skip
+    assert [(r["kind"], r["episode"], r["updates"]) for r in records] == seen
+    kinds = [(kind, episode) for kind, episode, _ in seen]
+    assert kinds == [("episode", 1), ("episode", 2), ("episode", 3), ("eval", 3),
+                     ("episode", 4), ("episode", 5), ("episode", 6), ("eval", 6)]  # fmt: skip
+
+
 def train_and_test(algo: str, mode: str, seed: int) -> list[float]:
     """400 training episodes in process; the mean returns of the 4 test trials (every 100)."""
     cfg = preset("tiny", "dot")
