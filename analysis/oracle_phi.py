@@ -16,7 +16,6 @@ training successes (with exploration) happened within NEAR m of it over the whol
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 import time
 from typing import Any
@@ -26,13 +25,14 @@ import gymnasium as gym
 import numpy as np
 import torch
 from torch import nn
+from variants import add_variant_argument, agent_variants
 
 from icac.agent import cacla, policy
 from icac.agent.actor_core import ActorCore
 from icac.agent.config import AgentConfig, CAEConfig
 from icac.agent.learner_core import LearnerCore
 from icac.agent.loop import run_in_process
-from icac.services.config import RunConfig, build_config, deep_merge, env_spec
+from icac.services.config import RunConfig, build_config, env_spec
 from icac.sim_workers.make import make_env
 
 
@@ -101,13 +101,7 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--reward", choices=["dense", "sparse"], default="sparse")
     p.add_argument("--preset", choices=["paper", "quick", "tiny"], default="quick")
     p.add_argument("--seed", type=int, default=0)
-    p.add_argument(
-        "--variant",
-        nargs=2,
-        action="append",
-        metavar=("NAME", "JSON"),
-        help="agent overrides, e.g. base '{}' (repeatable)",
-    )
+    add_variant_argument(p)
     return p
 
 
@@ -147,9 +141,8 @@ def main(argv: list[str] | None = None) -> int:
     base = build_config(
         preset_name=args.preset, env="reach", reward=args.reward, algo="cacla", seed=args.seed
     )
-    for name, overrides in args.variant or [("base", "{}")]:
-        merged = deep_merge(base.agent.model_dump(), json.loads(overrides))
-        run_variant(name, AgentConfig.model_validate(merged), base, args)
+    for name, cfg in agent_variants(args, base):
+        run_variant(name, cfg, base, args)
     return 0
 
 

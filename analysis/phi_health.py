@@ -13,18 +13,17 @@ its test trials (20 held-out targets, no exploration; every --test-every episode
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 import time
 
 import numpy as np
 from phi_stats import active_units, probe_frames, probe_r2
+from variants import add_variant_argument, agent_variants
 
 from icac.agent.actor_core import ActorCore
-from icac.agent.config import AgentConfig
 from icac.agent.learner_core import LearnerCore
 from icac.agent.loop import run_in_process
-from icac.services.config import build_config, deep_merge, env_spec
+from icac.services.config import build_config, env_spec
 from icac.sim_workers.make import make_env
 
 
@@ -78,13 +77,7 @@ def parser() -> argparse.ArgumentParser:
         default=None,
         help="episodes between test trials (default: at the end)",
     )
-    p.add_argument(
-        "--variant",
-        nargs=2,
-        action="append",
-        metavar=("NAME", "JSON"),
-        help="agent overrides, e.g. base '{}' (repeatable)",
-    )
+    add_variant_argument(p)
     return p
 
 
@@ -97,9 +90,7 @@ def main(argv: list[str] | None = None) -> int:
     action_dim = env_spec("reach").action_dim
     print(f"{'variant':<14}{'episode':>8}{'updates':>8}{'alive':>6}{'R² target':>10}"
           f"{'R² gripper':>11}{'train succ':>11}{'s':>6}")  # fmt: skip
-    for name, overrides in args.variant or [("base", "{}")]:
-        merged = deep_merge(base.agent.model_dump(), json.loads(overrides))
-        cfg = AgentConfig.model_validate(merged)
+    for name, cfg in agent_variants(args, base):
         env = make_env(base.env)
         learner = LearnerCore(cfg, base.obs_shape, action_dim)
         actor = ActorCore(cfg, base.obs_shape, action_dim, env.unwrapped.action_scale_deg)
