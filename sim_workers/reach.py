@@ -1,11 +1,12 @@
 """Vision-based learning-to-reach (paper Sec. 3.2.1) as a MuJoCo gymnasium env.
 
-A planar 3-DoF arm with a gripper (assets/reach.xml) and a red cylinder target on the table,
-seen by a camera vertically above. An action a ∈ [-1, 1]^3 sets the joint position targets
-q = a·π/2 (each joint in [-π/2, π/2]); the servos then run for a fixed 0.3 s of simulated time,
-after which the arm has settled. The reward is Sec. 3.2.1's:
-+10 when the gripper centre is within the success radius of the target centre (ends the
-episode), else -distance (dense) or 0 (sparse); at most 10 steps.
+A 3-DoF yaw–pitch–pitch arm with a gripper (assets/reach.xml) and a red cylinder target on the
+table, seen by a camera vertically above. An action a ∈ [-1, 1]^3 sets the joint position
+targets q = a·π/2 (each joint in [-π/2, π/2]); the servos then run for a fixed 0.3 s of
+simulated time, after which the arm has settled. The elbow bends one way only, so each target
+in the workspace has one arm configuration that reaches it. The reward is Sec. 3.2.1's: +10 when
+the gripper centre is within the success radius of the target centre (ends the episode), else
+-distance (dense) or 0 (sparse); at most 10 steps.
 """
 
 from __future__ import annotations
@@ -28,11 +29,46 @@ TARGET_AREA_FRACTION = 0.09  # the success disc is 9 % of the reachable area (Se
 SUCCESS_REWARD = 10.0
 EVAL_MARGIN = 0.01  # training targets keep 1 cm from every held-out target
 JOINT_LIMIT = math.pi / 2
+ELBOW_ZERO = math.pi / 2  # at q3 = 0 the forearm hangs 90° down from the horizontal upper arm
+
+
+@dataclass(frozen=True)
+class Arm:
+    """The chain's lengths (m): shoulder height above the target centre, upper arm, forearm."""
+
+    drop: float
+    upper: float
+    fore: float
+
+    def tip_in_plane(self, q2: np.ndarray, q3: np.ndarray) -> np.ndarray:
+        """Gripper centre in the arm's vertical plane, relative to the shoulder: ρ + i·z."""
+        return self.upper * np.exp(1j * q2) + self.fore * np.exp(1j * (q2 - q3 - ELBOW_ZERO))
+
+    def plane_ik(self, rho: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(q2, q3, ok) putting the gripper centre at distance ``rho`` from the yaw axis and at
+        the target centre's height; ok where the joints are within [-π/2, π/2]. The elbow's
+        bend q3 + π/2 lies in [0, π], so the solution is unique (no elbow-down twin)."""
+        z = -self.drop
+        cos_bend = (rho**2 + z**2 - self.upper**2 - self.fore**2) / (2 * self.upper * self.fore)
+        bend = np.arccos(np.clip(cos_bend, -1.0, 1.0))
+        offset = np.arctan2(self.fore * np.sin(bend), self.upper + self.fore * np.cos(bend))
+        q2 = np.arctan2(z, rho) + offset
+        q3 = bend - ELBOW_ZERO
+        ok = (np.abs(cos_bend) <= 1.0) & (np.abs(q2) <= JOINT_LIMIT)
+        return q2, q3, ok
+
+    def inverse_kinematics(self, xy: np.ndarray) -> np.ndarray | None:
+        """Joint angles reaching the target centre at ``xy`` (relative to the base), or None."""
+        q1 = math.atan2(xy[1], xy[0])
+        q2, q3, ok = self.plane_ik(np.asarray(math.hypot(xy[0], xy[1])))
+        if abs(q1) > JOINT_LIMIT or not ok:
+            return None
+        return np.array([q1, float(q2), float(q3)])
 
 
 @dataclass(frozen=True)
 class Workspace:
-    """Where the gripper centre can be, in polar cells (radius, angle) around joint 1's axis."""
+    """Where targets can stand, in polar cells (radius, angle) around joint 1's axis."""
 
     cells: np.ndarray  # (n_radius, n_angle) bool: reachable
     radius_step: float
@@ -66,34 +102,23 @@ class Workspace:
 
 
 @cache
-def planar_workspace(
-    links: tuple[float, float, float],
+def arm_workspace(
+    arm: Arm,
+    clearance: float,
     base_xy: tuple[float, float] = (0.0, 0.0),
-    grid: int = 801,
     radius_step: float = 1e-3,
     angle_step: float = math.radians(0.25),
 ) -> Workspace:
-    """Reachable set of a planar 3R chain with every joint in [-π/2, π/2].
-
-    Joints 2 and 3 are sampled on a ``grid``² lattice; their tip positions, in joint 1's frame,
-    mark polar cells; joint 1 then sweeps each cell over its range, [-π/2, π/2] of angle.
-    """
-    l1, l2, l3 = links
-    q = np.linspace(-JOINT_LIMIT, JOINT_LIMIT, grid)
-    q2, q3 = np.meshgrid(q, q, indexing="ij")
-    tip = l1 + l2 * np.exp(1j * q2) + l3 * np.exp(1j * (q2 + q3))
-    n_radius = math.ceil(sum(links) / radius_step) + 1
-    n_angle = round(2 * math.pi / angle_step)
-    local = np.zeros((n_radius, n_angle), dtype=bool)
-    r_idx = (np.abs(tip) / radius_step).astype(int)
-    a_idx = ((np.angle(tip) + math.pi) / angle_step).astype(int) % n_angle
-    local[r_idx.ravel(), a_idx.ravel()] = True
-    # joint 1 sweep: a cell is reachable if a local cell lies within ±π/2 of its angle
-    half = round(JOINT_LIMIT / angle_step)
-    wrapped = np.concatenate([local[:, -half:], local, local[:, : half + 1]], axis=1)
-    counts = np.concatenate([np.zeros((n_radius, 1), int), np.cumsum(wrapped, axis=1)], axis=1)
-    window = counts[:, 2 * half + 1 : 2 * half + 1 + n_angle] - counts[:, :n_angle]
-    return Workspace(window > 0, radius_step, angle_step, np.asarray(base_xy))
+    """Table points in front of the base (joint 1 in [-π/2, π/2]) whose centre the gripper
+    reaches at the target's height, at least ``clearance`` from the yaw axis (a target there
+    stands clear of the base column). A cell counts if the inverse kinematics of its centre
+    radius has a solution within the joint box."""
+    n_radius = math.ceil((arm.upper + arm.fore) / radius_step) + 1
+    radii = (np.arange(n_radius) + 0.5) * radius_step
+    reachable = arm.plane_ik(radii)[2] & (radii >= clearance)
+    angles = (np.arange(round(2 * math.pi / angle_step)) + 0.5) * angle_step - math.pi
+    in_front = np.abs(angles) <= JOINT_LIMIT
+    return Workspace(np.outer(reachable, in_front), radius_step, angle_step, np.asarray(base_xy))
 
 
 def success_radius(area: float, fraction: float = TARGET_AREA_FRACTION) -> float:
@@ -102,7 +127,9 @@ def success_radius(area: float, fraction: float = TARGET_AREA_FRACTION) -> float
 
 
 class ReachEnv(TableTaskEnv):
-    """3-DoF arm reaching a red cylinder from an 84×84 top-down RGB image (Sec. 3.2.1)."""
+    """3-DoF arm reaching a red cylinder from an 84×84 top-down RGB image (Sec. 3.2.1).
+
+    ``arm.inverse_kinematics(xy - base)`` gives the joint angles that reach a target at ``xy``."""
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 5}  # noqa: RUF012 (gymnasium API)
 
@@ -117,12 +144,14 @@ class ReachEnv(TableTaskEnv):
         self._load(ASSET, reward_mode, render_mode)
         self._gripper = self.model.site("gripper_centre").id
         self._base_xy = self.model.body("link1").pos[:2].copy()
-        links = (
-            float(self.model.body("link2").pos[0]),
-            float(self.model.body("link3").pos[0]),
-            float(self.model.site("gripper_centre").pos[0]),
+        target_height = float(self.model.body("target").pos[2])
+        self.arm = Arm(
+            drop=float(self.model.body("link1").pos[2]) - target_height,
+            upper=float(self.model.body("link3").pos[0]),
+            fore=float(self.model.site("gripper_centre").pos[0]),
         )
-        self.workspace = planar_workspace(links, tuple(self._base_xy))
+        clearance = float(self.model.geom("base").size[0] + self.model.geom("target").size[0])
+        self.workspace = arm_workspace(self.arm, clearance, tuple(self._base_xy))
         self.reachable_area = self.workspace.area
         self.success_radius = success_radius(self.reachable_area)
         self.sample_target = self.workspace.sample  # the training distribution of targets
@@ -167,8 +196,8 @@ class ReachEnv(TableTaskEnv):
         return -distance if self.reward_mode == "dense" else 0.0
 
     def _distance(self) -> float:
-        """Distance from the gripper centre to the target's axis on the table plane (m)."""
-        gap = self.data.site_xpos[self._gripper, :2] - self.data.mocap_pos[0, :2]
+        """Distance from the gripper centre to the target's centre (m)."""
+        gap = self.data.site_xpos[self._gripper] - self.data.mocap_pos[0]
         return float(np.linalg.norm(gap))
 
     def _info(self, distance: float, success: bool) -> dict[str, Any]:

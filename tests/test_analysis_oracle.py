@@ -44,4 +44,5 @@ def test_oracle_phi_is_a_linear_image_of_the_target_position(
     x = np.hstack([phi[:, :2], np.ones((40, 1))])
     fit, *_ = np.linalg.lstsq(x, np.stack(targets), rcond=None)
     residual = np.stack(targets) - x @ fit
-    assert np.abs(residual).max() < 0.01, np.abs(residual).max()  # metres; the arm hides a bit
+    miss = np.linalg.norm(residual, axis=1)  # metres; the arm above can hide part of the target
+    assert np.median(miss) < 0.003 and miss.max() < 0.02, miss

@@ -3,38 +3,39 @@
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 
 import numpy as np
 import pytest
 
+from icac.sim_workers.gl import mujoco
 from icac.sim_workers.reach import MAX_STEPS, ReachEnv, success_radius
 
-LINKS = (0.16, 0.14, 0.10)
 HALF_PI = math.pi / 2
 
 
-def inverse_kinematics(xy: np.ndarray) -> np.ndarray | None:
-    """Joint angles in [-π/2, π/2]^3 putting the gripper centre at ``xy``, or None."""
-    l1, l2, l3 = LINKS
-    q1 = np.linspace(-HALF_PI, HALF_PI, 721)
-    px = np.cos(q1) * xy[0] + np.sin(q1) * xy[1] - l1  # target in link 2's base frame
-    py = -np.sin(q1) * xy[0] + np.cos(q1) * xy[1]
-    cos3 = (px**2 + py**2 - l2**2 - l3**2) / (2 * l2 * l3)
-    with np.errstate(invalid="ignore"):
-        for q3 in (np.arccos(cos3), -np.arccos(cos3)):
-            q2 = np.arctan2(py, px) - np.arctan2(l3 * np.sin(q3), l2 + l3 * np.cos(q3))
-            q2 = np.remainder(q2 + np.pi, 2 * np.pi) - np.pi
-            ok = np.flatnonzero((np.abs(q2) <= HALF_PI) & (np.abs(q3) <= HALF_PI))
-            if len(ok):
-                return np.array([q1[ok[0]], q2[ok[0]], q3[ok[0]]])
-    return None
+def action_for(env: ReachEnv, xy: np.ndarray) -> np.ndarray:
+    """The action whose joint targets put the gripper centre on a target at ``xy``."""
+    return env.arm.inverse_kinematics(np.asarray(xy) - env.workspace.base_xy) / HALF_PI
 
 
-def action_far_from(target: np.ndarray) -> np.ndarray:
+def action_far_from(env: ReachEnv, target: np.ndarray) -> np.ndarray:
     """An action that puts the gripper at a reachable point far from ``target``."""
-    candidates = np.array([[0.35, 0.15], [0.35, -0.15], [0.0, 0.3], [0.0, -0.3]])
+    candidates = np.array([[0.35, 0.15], [0.35, -0.15], [0.1, 0.3], [0.1, -0.3]])
     far = candidates[np.argmax(np.linalg.norm(candidates - target, axis=1))]
-    return inverse_kinematics(far) / HALF_PI
+    return action_for(env, far)
+
+
+def gripper_positions(env: ReachEnv, joints: np.ndarray) -> np.ndarray:
+    """MuJoCo's forward kinematics: the gripper centre (x, y, z) for each row of ``joints``."""
+    data = mujoco.MjData(env.model)
+    site = env.model.site("gripper_centre").id
+    tips = np.empty((len(joints), 3))
+    for i, q in enumerate(joints):
+        data.qpos[:] = q
+        mujoco.mj_kinematics(env.model, data)
+        tips[i] = data.site_xpos[site]
+    return tips
 
 
 @pytest.fixture(scope="module")
@@ -44,14 +45,39 @@ def env() -> ReachEnv:
     made.close()
 
 
-def test_reachable_area_matches_an_independent_inverse_kinematics_estimate(env: ReachEnv) -> None:
-    rng = np.random.default_rng(0)
-    points = rng.uniform(-0.4, 0.4, (3000, 2))
-    hits = sum(inverse_kinematics(p) is not None for p in points)
-    estimate = hits / len(points) * 0.8**2
-    standard_error = 0.8**2 * math.sqrt(hits * (1 - hits / len(points))) / len(points)
-    assert abs(env.reachable_area - estimate) < 3 * standard_error + 0.003
-    assert 0.32 < env.reachable_area < 0.34
+def test_reachable_area_matches_forward_kinematics_on_a_joint_lattice(env: ReachEnv) -> None:
+    # joint 1 at 0: the tips of a (q2, q3) lattice in the arm's plane; those at the target
+    # centre's height span the reachable radii, swept over joint 1's half turn
+    q = np.linspace(-HALF_PI, HALF_PI, 301)
+    q2, q3 = (g.ravel() for g in np.meshgrid(q, q, indexing="ij"))
+    tips = gripper_positions(env, np.stack([np.zeros_like(q2), q2, q3], axis=1))
+    level = tips[np.abs(tips[:, 2] - env.model.body("target").pos[2]) < 2e-3]
+    radii = level[level[:, 0] > 0, 0]
+    clearance = env.model.geom("base").size[0] + env.model.geom("target").size[0]
+    estimate = math.pi / 2 * (radii.max() ** 2 - clearance**2)
+    assert radii.min() < clearance  # the reachable band starts inside the clearance
+    assert abs(env.reachable_area - estimate) < 0.004
+    assert 0.21 < env.reachable_area < 0.23
+
+
+def test_a_target_has_one_arm_configuration(env: ReachEnv) -> None:
+    # every joint configuration of a lattice that brings the gripper within 2 cm of a target
+    # lies near the inverse kinematics' solution: no second arm pose (the planar arm had a
+    # continuum); targets near the sides (x < 0.1) are left out (docs/environments.md)
+    q = np.linspace(-HALF_PI, HALF_PI, 61)
+    joints = np.stack([g.ravel() for g in np.meshgrid(q, q, q, indexing="ij")], axis=1)
+    tips = gripper_positions(env, joints)
+    checked = 0
+    for target in env.eval_targets.positions:
+        if target[0] < 0.1:
+            continue
+        centre = np.array([*target, env.model.body("target").pos[2]])
+        close = joints[np.linalg.norm(tips - centre, axis=1) < 0.02]
+        solution = action_for(env, target) * HALF_PI
+        assert len(close) > 0
+        assert np.max(np.abs(close - solution)) < math.radians(30), target
+        checked += 1
+    assert checked >= 10
 
 
 def test_success_disc_is_nine_percent_of_the_reachable_area(env: ReachEnv) -> None:
@@ -60,17 +86,18 @@ def test_success_disc_is_nine_percent_of_the_reachable_area(env: ReachEnv) -> No
     assert success_radius(1.0, 0.25) == pytest.approx(math.sqrt(0.25 / math.pi))
 
 
-def test_training_targets_are_reachable(env: ReachEnv) -> None:
+def test_training_targets_are_reachable_in_front_of_the_base(env: ReachEnv) -> None:
+    clearance = env.model.geom("base").size[0] + env.model.geom("target").size[0]
     for seed in range(15):
         _, info = env.reset(seed=seed)
-        assert inverse_kinematics(info["target"]) is not None
+        assert env.arm.inverse_kinematics(info["target"]) is not None
+        assert info["target"][0] >= 0 and np.linalg.norm(info["target"]) >= clearance
 
 
 def test_moving_to_the_target_succeeds_in_one_step(env: ReachEnv) -> None:
     for seed in range(5):
         _, info = env.reset(seed=seed)
-        action = inverse_kinematics(info["target"]) / HALF_PI
-        _, reward, terminated, truncated, info = env.step(action)
+        _, reward, terminated, truncated, info = env.step(action_for(env, info["target"]))
         assert reward == 10.0 and terminated and not truncated
         assert info["success"] and info["distance"] < 0.005
 
@@ -79,11 +106,19 @@ def test_reaching_elsewhere_fails_with_minus_distance_or_zero() -> None:
     for mode in ("dense", "sparse"):
         env = ReachEnv(reward_mode=mode)
         _, info = env.reset(seed=3)
-        _, reward, terminated, _, info = env.step(action_far_from(info["target"]))
+        _, reward, terminated, _, info = env.step(action_far_from(env, info["target"]))
         assert not terminated and not info["success"]
         assert info["distance"] > env.success_radius
         assert reward == (pytest.approx(-info["distance"]) if mode == "dense" else 0.0)
         env.close()
+
+
+def test_distance_is_measured_to_the_target_centre_in_three_dimensions(env: ReachEnv) -> None:
+    _, info = env.reset(seed=2)
+    above = replace(env.arm, drop=env.arm.drop - 0.1)  # the same arm, aiming 10 cm higher
+    _, reward, terminated, _, info = env.step(above.inverse_kinematics(info["target"]) / HALF_PI)
+    assert info["distance"] == pytest.approx(0.1, abs=1e-3)
+    assert not terminated and reward == pytest.approx(-0.1, abs=1e-3)
 
 
 def test_actions_map_to_joint_targets_and_the_arm_settles(env: ReachEnv) -> None:
@@ -95,7 +130,7 @@ def test_actions_map_to_joint_targets_and_the_arm_settles(env: ReachEnv) -> None
 
 def test_episode_truncates_after_ten_steps(env: ReachEnv) -> None:
     _, info = env.reset(seed=4)
-    away = action_far_from(info["target"])
+    away = action_far_from(env, info["target"])
     for step in range(1, MAX_STEPS + 1):
         _, _, terminated, truncated, _ = env.step(away)
         assert not terminated and truncated == (step == MAX_STEPS)
@@ -120,8 +155,8 @@ def test_red_pixel_centroid_follows_the_target(env: ReachEnv) -> None:
         seen.append((info["target"], red_centroid(obs)))
     (xy0, px0) = seen[0]
     for xy, px in seen[1:]:
-        # top view: image right = +x, image up = +y; camera 1.05 m up, target top at 0.04 m
-        metres_per_image = 2 * (1.05 - 0.04) * math.tan(math.radians(45 / 2))
+        # top view: image right = +x, image up = +y; camera 1.10 m up, target top at 0.04 m
+        metres_per_image = 2 * (1.10 - 0.04) * math.tan(math.radians(45 / 2))
         expected = np.array([xy[0] - xy0[0], -(xy[1] - xy0[1])]) * 84 / metres_per_image
         np.testing.assert_allclose(px - px0, expected, atol=2.0)
 
