@@ -40,10 +40,6 @@ class Arm:
     upper: float
     fore: float
 
-    def tip_in_plane(self, q2: np.ndarray, q3: np.ndarray) -> np.ndarray:
-        """Gripper centre in the arm's vertical plane, relative to the shoulder: ρ + i·z."""
-        return self.upper * np.exp(1j * q2) + self.fore * np.exp(1j * (q2 - q3 - ELBOW_ZERO))
-
     def plane_ik(self, rho: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(q2, q3, ok) putting the gripper centre at distance ``rho`` from the yaw axis and at
         the target centre's height; ok where the joints are within [-π/2, π/2]. The elbow's
