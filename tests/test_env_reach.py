@@ -26,6 +26,11 @@ def action_far_from(env: ReachEnv, target: np.ndarray) -> np.ndarray:
     return action_for(env, far)
 
 
+def target_clearance(env: ReachEnv) -> float:
+    """Nearest a target's axis may come to the yaw axis: base radius + target radius (m)."""
+    return float(env.model.geom("base").size[0] + env.model.geom("target").size[0])
+
+
 def gripper_positions(env: ReachEnv, joints: np.ndarray) -> np.ndarray:
     """MuJoCo's forward kinematics: the gripper centre (x, y, z) for each row of ``joints``."""
     data = mujoco.MjData(env.model)
@@ -53,7 +58,7 @@ def test_reachable_area_matches_forward_kinematics_on_a_joint_lattice(env: Reach
     tips = gripper_positions(env, np.stack([np.zeros_like(q2), q2, q3], axis=1))
     level = tips[np.abs(tips[:, 2] - env.model.body("target").pos[2]) < 2e-3]
     radii = level[level[:, 0] > 0, 0]
-    clearance = env.model.geom("base").size[0] + env.model.geom("target").size[0]
+    clearance = target_clearance(env)
     estimate = math.pi / 2 * (radii.max() ** 2 - clearance**2)
     assert radii.min() < clearance  # the reachable band starts inside the clearance
     assert abs(env.reachable_area - estimate) < 0.004
@@ -87,7 +92,7 @@ def test_success_disc_is_nine_percent_of_the_reachable_area(env: ReachEnv) -> No
 
 
 def test_training_targets_are_reachable_in_front_of_the_base(env: ReachEnv) -> None:
-    clearance = env.model.geom("base").size[0] + env.model.geom("target").size[0]
+    clearance = target_clearance(env)
     for seed in range(15):
         _, info = env.reset(seed=seed)
         assert env.arm.inverse_kinematics(info["target"]) is not None
