@@ -8,6 +8,8 @@ this is how we found that a 2 cm target (2×2 pixels at 48×48) is never encoded
 
     .venv/bin/python analysis/cae_probe.py --updates 2000 --target-radius 0.02
     .venv/bin/python analysis/cae_probe.py --updates 2000
+    .venv/bin/python analysis/cae_probe.py --variant base '{}' \\
+        --variant phi32 '{"cae": {"phi_dim": 32}}'
 """
 
 from __future__ import annotations
@@ -18,7 +20,9 @@ import sys
 import numpy as np
 import torch
 from phi_stats import active_units, probe_frames, probe_r2
+from variants import add_variant_argument, agent_variants
 
+from icac.agent.config import AgentConfig
 from icac.agent.networks import Decoder, Encoder, autocast, to_float_nchw
 from icac.services.config import build_config
 
@@ -33,6 +37,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--target-radius", type=float, default=None, help="m (default: the env's)")
     p.add_argument("--frames", type=int, default=3000, help=f"frames rendered ({PROBE} probe)")
     p.add_argument("--seed", type=int, default=0)
+    add_variant_argument(p)
     args = p.parse_args(argv)
     if args.frames <= PROBE:
         p.error(f"--frames must exceed the {PROBE} probe frames")
@@ -42,29 +47,44 @@ def main(argv: list[str] | None = None) -> int:
     obs, targets, grippers = probe_frames(cfg.env, args.frames, args.seed + 1, args.target_radius)
     probe, train = to_float_nchw(obs[:PROBE]), obs[PROBE:]
     targets, grippers = targets[:PROBE], grippers[:PROBE]
+    print(f"{'variant':<14}{'updates':>8}{'alive':>6}{'L_c':>10}{'R² target':>10}"
+          f"{'R² gripper':>11}")  # fmt: skip
+    for name, agent in agent_variants(args, cfg):
+        train_cae(name, agent, cfg.obs_shape, (probe, targets, grippers), train, args)
+    return 0
+
+
+def train_cae(
+    name: str,
+    agent: AgentConfig,
+    obs_shape: tuple[int, int, int],
+    probe: tuple[torch.Tensor, np.ndarray, np.ndarray],
+    train: np.ndarray,
+    args: argparse.Namespace,
+) -> None:
+    """L_c alone for args.updates minibatches of `train`, a table row every args.every."""
+    frames, targets, grippers = probe
     torch.manual_seed(args.seed)
-    encoder, decoder = Encoder(cfg.agent.cae, cfg.obs_shape), Decoder(cfg.agent.cae, cfg.obs_shape)
+    encoder, decoder = Encoder(agent.cae, obs_shape), Decoder(agent.cae, obs_shape)
     params = [*encoder.parameters(), *decoder.parameters()]
-    opt = torch.optim.Adam(params, lr=cfg.agent.optim.lr_critic)
+    opt = torch.optim.Adam(params, lr=agent.optim.lr_critic)
     rng, cpu = np.random.default_rng(args.seed), torch.device("cpu")
-    print(f"{'updates':>8}{'alive':>6}{'L_c':>10}{'R² target':>10}{'R² gripper':>11}")
     for update in range(args.updates + 1):
         if update % args.every == 0:
             with torch.no_grad():
-                phi = encoder(probe)
-                loss_c = (decoder(phi) - probe).pow(2).mean().item()
+                phi = encoder(frames)
+                loss_c = (decoder(phi) - frames).pow(2).mean().item()
             phi_np = phi.numpy()
-            print(f"{update:>8}{active_units(phi_np):>6}{loss_c:>10.5f}"
+            print(f"{name:<14}{update:>8}{active_units(phi_np):>6}{loss_c:>10.5f}"
                   f"{probe_r2(phi_np, targets):>10.3f}"
                   f"{probe_r2(phi_np, grippers):>11.3f}", flush=True)  # fmt: skip
-        x = to_float_nchw(train[rng.integers(len(train), size=cfg.agent.optim.batch_size)])
-        with autocast(cfg.agent, cpu):
+        x = to_float_nchw(train[rng.integers(len(train), size=agent.optim.batch_size)])
+        with autocast(agent, cpu):
             recon = decoder(encoder(x))
         loss = (recon.float() - x).pow(2).mean()  # Eq. 5, mean over pixels
         opt.zero_grad(set_to_none=True)
         loss.backward()
         opt.step()
-    return 0
 
 
 if __name__ == "__main__":
