@@ -86,6 +86,8 @@ class CaclaLearner:
 
         Returns φ(s) detached, δ = y − V(φ(s)) (before the step) and the loss terms.
         """
+        if self.cfg.cae.output_bias == "data_mean" and not self.critic_opt.state:
+            self.decoder.start_at_mean(x)  # before the first Adam step only (cae.output_bias)
         phi, loss_c, td = self._critic_terms(x, y)
         loss_v = td.pow(2)  # Eq. 6
         lam = self.cfg.cae.recon_weight

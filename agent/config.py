@@ -37,6 +37,11 @@ class CAEConfig(_Strict):
     # λ in λ·L_c + L_v; L_c is a mean over pixels. The paper gives no weight: with λ = 1 the value
     # loss alone shapes φ and reach never learned; 1000 was the best of 1, 1000, 6912 (docs)
     recon_weight: PositiveFloat = 1000.0
+    # The decoder's sigmoid output before the first Adam step: "data_mean" sets the last conv's
+    # bias to the logit of the first minibatch's mean pixel per channel, "default" keeps
+    # PyTorch's init (≈ 0.5 grey). The paper is silent; fitting a bright background from 0.5
+    # killed φ units in the first updates and delayed the target's encoding ~8× (docs/results.md)
+    output_bias: Literal["data_mean", "default"] = "data_mean"
 
 
 class HeadsConfig(_Strict):

@@ -150,6 +150,15 @@ class Decoder(nn.Module):
         x = torch.relu(self.dense(phi)).view(-1, *self.hwc)
         return torch.sigmoid(self.convs(x))
 
+    @torch.no_grad()
+    def start_at_mean(self, x: torch.Tensor) -> None:
+        """Set the last conv's bias to logit(per-channel mean of the float NCHW images x).
+
+        The output then starts near the mean image instead of 0.5 grey (cae.output_bias).
+        """
+        mean = x.float().mean(dim=(0, 2, 3)).clamp(1e-3, 1.0 - 1e-3)
+        self.convs[-1].bias.copy_(torch.logit(mean))
+
 
 class ValueHead(nn.Module):
     """θV: φ → dense(hidden, ReLU) → 1 linear; V(φ_s) (Sec. 3.1)."""

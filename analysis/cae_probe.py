@@ -79,6 +79,8 @@ def train_cae(
                   f"{probe_r2(phi_np, targets):>10.3f}"
                   f"{probe_r2(phi_np, grippers):>11.3f}", flush=True)  # fmt: skip
         x = to_float_nchw(train[rng.integers(len(train), size=agent.optim.batch_size)])
+        if update == 0 and agent.cae.output_bias == "data_mean":
+            decoder.start_at_mean(x)  # as the learner does before its first step
         with autocast(agent, cpu):
             recon = decoder(encoder(x))
         loss = (recon.float() - x).pow(2).mean()  # Eq. 5, mean over pixels

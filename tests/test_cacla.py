@@ -62,6 +62,7 @@ def test_per_weights_multiply_the_critic_loss() -> None:
     """A one-hot weight vector gives the gradient of that sample alone, divided by B."""
     torch.manual_seed(0)
     base = CaclaLearner(tiny_cfg(), OBS, A)
+    base.cfg.cae.output_bias = "default"  # the same decoder for both batches
     b = make_batch(4)
     x, y = base.images(b.obs), torch.tensor([0.3, -0.7, 1.1, 2.0])
     full, single = copy.deepcopy(base), copy.deepcopy(base)
@@ -177,3 +178,27 @@ def test_recon_weight_scales_only_the_reconstruction_term_of_the_critic_loss() -
         torch.allclose(g1, g3)
         for g1, g3 in zip(grads[1.0]["encoder"], grads[3.0]["encoder"], strict=True)
     )  # the shared encoder sees both
+
+
+def test_data_mean_output_bias_is_set_before_the_first_step_only() -> None:
+    """cae.output_bias "data_mean": the first update starts the decoder at the batch's mean pixel
+    per channel; later updates and "default" leave the bias to Adam (steps of ~lr)."""
+    colour = np.array([200, 50, 120], dtype=np.uint8)
+    b = make_batch(6)
+    b.obs[:] = colour
+    lr = AgentConfig().optim.lr_critic
+    for mode in ("data_mean", "default"):
+        torch.manual_seed(0)
+        learner = CaclaLearner(tiny_cfg(), OBS, A)
+        learner.cfg.cae.output_bias = mode
+        bias = learner.decoder.convs[-1].bias
+        before = bias.detach().clone()
+        learner.update(b)
+        expected = torch.logit(torch.as_tensor(colour / 255.0, dtype=torch.float32))
+        if mode == "default":
+            expected = before
+        torch.testing.assert_close(bias.detach(), expected, atol=1.5 * lr, rtol=0.0)
+        with torch.no_grad():
+            bias.zero_()
+        learner.update(b)
+        assert bias.detach().abs().max().item() <= 1.5 * lr  # not set again
