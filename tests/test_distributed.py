@@ -184,8 +184,11 @@ def test_distributed_run_trains_like_the_in_process_loop(tmp_path, endpoint, pro
 
     assert len(local_evals) == len(remote_evals) == episodes // every
     assert abs(remote_ratio - local_ratio) < 0.05 * local_ratio, (local_ratio, remote_ratio)
+    # The CAE learns past the mean image it starts at (cae.output_bias "data_mean"). In process
+    # (Dot, seeds 0–3) L_c ended at 0.57–0.89 of its start; with PyTorch's init, where φ learned
+    # nothing past the mean image, at 0.998–1.0.
     loss_c = [u["loss_c"] for u in metrics(run, "update")]  # every 10th update, from the 10th
-    assert np.mean(loss_c[-10:]) < 0.25 * np.mean(loss_c[:3]), loss_c  # the CAE learns
+    assert np.mean(loss_c[-10:]) < 0.95 * np.mean(loss_c[:3]), loss_c
     local_train = np.mean([r["return_ext"] for r in local_eps[-100:]])
     remote_train = np.mean([r["return_ext"] for r in remote_eps[-100:]])
     print(f"last 100 training returns: local {local_train:.2f}, distributed {remote_train:.2f}")
