@@ -5,6 +5,8 @@ rendered reach frames (random targets, random arm poses), Adam at the critic's l
 prints every --every updates the φ units alive, L_c on probe frames and the held-out R² of linear
 probes φ → target xy and φ → gripper xy. `--target-radius` redraws the target at another size:
 this is how we found that a 2 cm target (2×2 pixels at 48×48) is never encoded and a 5 cm one is.
+Each `--variant` (agent overrides) trains from the same seed on the same frames; the decoder
+starts as the learner's does (`cae.output_bias`).
 
     .venv/bin/python analysis/cae_probe.py --updates 2000 --target-radius 0.02
     .venv/bin/python analysis/cae_probe.py --updates 2000
