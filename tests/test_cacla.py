@@ -194,9 +194,8 @@ def test_data_mean_output_bias_is_set_before_the_first_step_only() -> None:
         bias = learner.decoder.convs[-1].bias
         before = bias.detach().clone()
         learner.update(b)
-        expected = torch.logit(torch.as_tensor(colour / 255.0, dtype=torch.float32))
-        if mode == "default":
-            expected = before
+        mean = torch.logit(torch.as_tensor(colour / 255.0, dtype=torch.float32))
+        expected = mean if mode == "data_mean" else before
         torch.testing.assert_close(bias.detach(), expected, atol=1.5 * lr, rtol=0.0)
         with torch.no_grad():
             bias.zero_()
