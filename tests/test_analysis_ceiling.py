@@ -1,0 +1,49 @@
+"""analysis/phi_ceiling.py: best-action labels reach the targets; the fit tells φs apart."""
+
+from __future__ import annotations
+
+import importlib.util
+from pathlib import Path
+from types import ModuleType
+
+import numpy as np
+import pytest
+import torch
+
+from icac.agent.networks import to_float_nchw
+from icac.services.config import build_config
+
+SCRIPTS = Path(__file__).resolve().parents[1] / "analysis"
+
+
+def load(monkeypatch: pytest.MonkeyPatch, name: str) -> ModuleType:
+    monkeypatch.syspath_prepend(str(SCRIPTS))  # the scripts import their sibling modules
+    spec = importlib.util.spec_from_file_location(name, SCRIPTS / f"{name}.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def test_the_fitted_actor_reaches_with_the_oracle_phi_and_not_with_a_blind_one(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    ceiling = load(monkeypatch, "phi_ceiling")
+    cfg = build_config(preset_name="quick", env="reach", reward="sparse", algo="cacla", seed=0)
+    frames = ceiling.TargetFrames(cfg.env, fit=300, fresh=40, seed=3)
+    labels = frames.best_actions
+    assert frames.success(labels[:40], "fit") == 1.0  # every IK label hits in one step
+
+    oracle = load(monkeypatch, "oracle_phi").OracleEncoder(cfg.agent.cae, cfg.obs_shape)
+
+    def oracle_phi(obs: np.ndarray) -> np.ndarray:
+        with torch.no_grad():
+            return oracle(to_float_nchw(obs)).numpy()
+
+    def blind_phi(obs: np.ndarray) -> np.ndarray:
+        return np.zeros((len(obs), cfg.agent.cae.phi_dim), dtype=np.float32)
+
+    for phi_of, low, high in [(oracle_phi, 0.9, 1.0), (blind_phi, 0.0, 0.4)]:
+        actor = ceiling.fit_actor(phi_of(frames.fit_obs), labels, hidden=20, seed=0)
+        with torch.no_grad():
+            actions = actor(torch.from_numpy(phi_of(frames.test_obs))).numpy()
+        assert low <= frames.success(actions, "test") <= high, phi_of.__name__
