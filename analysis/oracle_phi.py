@@ -18,6 +18,8 @@ from __future__ import annotations
 import argparse
 import sys
 import time
+from collections.abc import Iterator
+from contextlib import contextmanager
 from typing import Any
 from unittest import mock
 
@@ -55,6 +57,16 @@ class OracleEncoder(nn.Module):
         phi = torch.zeros(len(x), self.phi_dim, dtype=x.dtype, device=x.device)
         phi[:, 0], phi[:, 1] = cx, cy
         return phi
+
+
+@contextmanager
+def oracle_encoders() -> Iterator[None]:
+    """Learners and actors built inside this block read φ with OracleEncoder."""
+    with (
+        mock.patch.object(cacla, "Encoder", OracleEncoder),
+        mock.patch.object(policy, "Encoder", OracleEncoder),
+    ):
+        yield
 
 
 NEAR = 0.06  # m: "near a held-out target" in the final report
@@ -108,10 +120,7 @@ def parser() -> argparse.ArgumentParser:
 def run_variant(name: str, cfg: AgentConfig, base: RunConfig, args: argparse.Namespace) -> None:
     """Train one variant with the oracle encoder; print progress and each test trial."""
     action_dim = env_spec("reach").action_dim
-    with (
-        mock.patch.object(cacla, "Encoder", OracleEncoder),
-        mock.patch.object(policy, "Encoder", OracleEncoder),
-    ):
+    with oracle_encoders():
         learner = LearnerCore(cfg, base.obs_shape, action_dim)
         env = SuccessLog(make_env(base.env))
         actor = ActorCore(cfg, base.obs_shape, action_dim, env.unwrapped.action_scale_deg)
