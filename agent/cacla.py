@@ -59,6 +59,7 @@ class CaclaLearner:
             self.actor.parameters(), lr=cfg.optim.lr_actor, foreach=True
         )
         self.policy: PixelPolicy = cacla_policy(self.encoder, self.actor)
+        self.td_var: torch.Tensor | None = None  # var_δ of CACLA+Var (optim.actor_rule)
         self._target_v = MaybeCompiled(self._target_v_eager, cfg.compile)
         self._critic_terms = MaybeCompiled(self._critic_terms_eager, cfg.compile)
 
@@ -110,20 +111,36 @@ class CaclaLearner:
         return phi, loss_c, y - v.float()
 
     def actor_step(self, phi: torch.Tensor, actions: torch.Tensor, td: torch.Tensor) -> float:
-        """Alg. 1 line 15, Eq. 7: Adam step on mean ‖a_t − Ac(φ)‖² over samples with δ > 0.
+        """Alg. 1 line 15, Eq. 7: Adam step on mean w·‖a_t − Ac(φ)‖² over samples with δ > 0.
 
-        φ is detached, so the encoder is fixed; with no positive δ there is no step (returns 0).
+        w is 1 (CACLA) or CACLA+Var's ⌈δ/√var_δ⌉ (`actor_weights`). φ is detached, so the
+        encoder is fixed; with no positive δ there is no step (returns 0).
         """
+        weights = self.actor_weights(td)
         positive = td > 0
         if not bool(positive.any()):
             return 0.0
         with autocast(self.cfg, self.device):
             pred = self.actor(phi[positive])
-        loss = (actions[positive] - pred.float()).pow(2).sum(1).mean()  # Eq. 7
+        miss = (actions[positive] - pred.float()).pow(2).sum(1)
+        loss = (weights[positive] * miss).mean()  # Eq. 7
         self.actor_opt.zero_grad(set_to_none=True)
         loss.backward()
         self.actor_opt.step()
         return loss.item()
+
+    def actor_weights(self, td: torch.Tensor) -> torch.Tensor:
+        """Eq. 4's weight per sample: 1 for "cacla"; ⌈δ/√var_δ⌉ for "cacla_var", with var_δ
+        the running mean of the minibatches' mean δ² (starting at the first one's)."""
+        if self.cfg.optim.actor_rule == "cacla":
+            return torch.ones_like(td)
+        batch_var = td.pow(2).mean()
+        self.td_var = (
+            batch_var
+            if self.td_var is None
+            else torch.lerp(self.td_var, batch_var, self.cfg.optim.td_var_rate)
+        )
+        return torch.ceil(td / self.td_var.sqrt().clamp(min=1e-8))
 
     def soft_update_targets(self) -> None:
         """Alg. 1 line 16: θV' ← τθV + (1 − τ)θV', ω' ← τω + (1 − τ)ω'."""
@@ -164,9 +181,14 @@ class CaclaLearner:
         state = {n: getattr(self, n).state_dict() for n in names}
         state["critic_opt"] = self.critic_opt.state_dict()
         state["actor_opt"] = self.actor_opt.state_dict()
+        if self.td_var is not None:
+            state["td_var"] = self.td_var.detach().clone()
         return cpu_state(state)
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
         """Restore what `state_dict` returned (on any device: tensors follow the parameters)."""
         for name, value in state.items():
-            getattr(self, name).load_state_dict(value)
+            if name == "td_var":
+                self.td_var = value.to(self.device)
+            else:
+                getattr(self, name).load_state_dict(value)

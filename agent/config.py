@@ -59,6 +59,12 @@ class OptimConfig(_Strict):
     batch_size: PositiveInt = 64
     gamma: float = Field(0.99, ge=0.0, le=1.0)
     tau: float = Field(1e-3, gt=0.0, le=1.0)
+    # The actor's rule (Eq. 4): "cacla" moves it toward a_t once for each sample with δ > 0 (the
+    # paper); "cacla_var" (CACLA+Var, van Hasselt & Wiering 2007) weighs each such sample by
+    # ⌈δ/√var_δ⌉, var_δ a running mean of δ² (step td_var_rate), so a δ within the critic's
+    # noise counts once and a clear improvement several times (docs/results.md, sixth look)
+    actor_rule: Literal["cacla", "cacla_var"] = "cacla"
+    td_var_rate: float = Field(1e-3, gt=0.0, le=1.0)
 
 
 class ReplayConfig(_Strict):

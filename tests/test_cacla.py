@@ -117,6 +117,27 @@ def test_actor_step_is_skipped_without_positive_td() -> None:
     assert loss == 0.0 and same(params(learner.actor), before)
 
 
+def test_cacla_var_weighs_each_positive_sample_by_delta_over_its_running_sd() -> None:
+    torch.manual_seed(0)
+    cfg = tiny_cfg()
+    cfg.optim.actor_rule, cfg.optim.td_var_rate = "cacla_var", 0.25
+    learner = CaclaLearner(cfg, OBS, A)
+    phi, actions = torch.rand(4, 16), torch.rand(4, A) * 2 - 1
+    td = torch.tensor([2.0, 0.5, -1.0, 4.0])  # var_δ = mean δ² = 5.3125, √ ≈ 2.30
+    with torch.no_grad():
+        miss = (actions - learner.actor(phi)).pow(2).sum(1)
+    loss = learner.actor_step(phi, actions, td)
+    assert loss == pytest.approx(((1 * miss[0] + 1 * miss[1] + 2 * miss[3]) / 3).item(), rel=1e-5)
+    assert learner.td_var.item() == pytest.approx(5.3125)
+    learner.actor_step(phi, actions, torch.full((4,), -2.0))  # no step, but var_δ moves
+    assert learner.td_var.item() == pytest.approx(0.75 * 5.3125 + 0.25 * 4.0)
+    restored = CaclaLearner(cfg, OBS, A)
+    restored.load_state_dict(learner.state_dict())  # var_δ is resumed, not restarted
+    assert restored.td_var.item() == pytest.approx(learner.td_var.item())
+    plain = CaclaLearner(tiny_cfg(), OBS, A)
+    assert torch.equal(plain.actor_weights(td), torch.ones(4)) and plain.td_var is None
+
+
 def test_full_update_moves_nets_and_soft_updates_targets() -> None:
     torch.manual_seed(0)
     cfg = tiny_cfg()
