@@ -12,7 +12,9 @@ import tempfile
 import time
 import uuid
 from collections.abc import Callable, Iterator, Sequence
+from importlib.util import module_from_spec, spec_from_file_location
 from pathlib import Path
+from types import ModuleType
 from typing import Any
 
 import pytest
@@ -84,6 +86,24 @@ class Procs:
             except subprocess.TimeoutExpired:
                 os.killpg(proc.pid, signal.SIGKILL)
                 proc.wait()
+
+
+ANALYSIS = Path(__file__).resolve().parents[1] / "analysis"
+
+
+@pytest.fixture
+def load_analysis(monkeypatch: pytest.MonkeyPatch) -> Callable[[str], ModuleType]:
+    """Imports analysis/NAME.py; its folder is on sys.path for the test (the scripts import
+    their sibling modules)."""
+    monkeypatch.syspath_prepend(str(ANALYSIS))
+
+    def load(name: str) -> ModuleType:
+        spec = spec_from_file_location(name, ANALYSIS / f"{name}.py")
+        module = module_from_spec(spec)
+        spec.loader.exec_module(module)
+        return module
+
+    return load
 
 
 @pytest.fixture

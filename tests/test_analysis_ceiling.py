@@ -2,38 +2,26 @@
 
 from __future__ import annotations
 
-import importlib.util
-from pathlib import Path
+from collections.abc import Callable
 from types import ModuleType
 
 import numpy as np
-import pytest
 import torch
 
 from icac.agent.networks import to_float_nchw
 from icac.services.config import build_config
 
-SCRIPTS = Path(__file__).resolve().parents[1] / "analysis"
-
-
-def load(monkeypatch: pytest.MonkeyPatch, name: str) -> ModuleType:
-    monkeypatch.syspath_prepend(str(SCRIPTS))  # the scripts import their sibling modules
-    spec = importlib.util.spec_from_file_location(name, SCRIPTS / f"{name}.py")
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
-
 
 def test_the_fitted_actor_reaches_with_the_oracle_phi_and_not_with_a_blind_one(
-    monkeypatch: pytest.MonkeyPatch,
+    load_analysis: Callable[[str], ModuleType],
 ) -> None:
-    ceiling = load(monkeypatch, "phi_ceiling")
+    ceiling = load_analysis("phi_ceiling")
     cfg = build_config(preset_name="quick", env="reach", reward="sparse", algo="cacla", seed=0)
     frames = ceiling.TargetFrames(cfg.env, fit=300, fresh=40, seed=3)
     labels = frames.best_actions
     assert frames.success(labels[:40], "fit") == 1.0  # every IK label hits in one step
 
-    oracle = load(monkeypatch, "oracle_phi").OracleEncoder(cfg.agent.cae, cfg.obs_shape)
+    oracle = load_analysis("oracle_phi").OracleEncoder(cfg.agent.cae, cfg.obs_shape)
 
     def oracle_phi(obs: np.ndarray) -> np.ndarray:
         with torch.no_grad():

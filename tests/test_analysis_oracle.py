@@ -2,33 +2,22 @@
 
 from __future__ import annotations
 
-import importlib.util
-from pathlib import Path
+from collections.abc import Callable
+from types import ModuleType
 
 import numpy as np
-import pytest
 import torch
 
 from icac.agent.networks import to_float_nchw
 from icac.services.config import build_config
 from icac.sim_workers.make import make_env
 
-SCRIPT = Path(__file__).resolve().parents[1] / "analysis" / "oracle_phi.py"
-
-
-def load_oracle_encoder(monkeypatch: pytest.MonkeyPatch) -> type:
-    monkeypatch.syspath_prepend(str(SCRIPT.parent))  # the script imports its sibling modules
-    spec = importlib.util.spec_from_file_location("oracle_phi", SCRIPT)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module.OracleEncoder
-
 
 def test_oracle_phi_is_a_linear_image_of_the_target_position(
-    monkeypatch: pytest.MonkeyPatch,
+    load_analysis: Callable[[str], ModuleType],
 ) -> None:
     cfg = build_config(preset_name="quick", env="reach", reward="sparse", algo="cacla", seed=0)
-    encoder = load_oracle_encoder(monkeypatch)(cfg.agent.cae, cfg.obs_shape)
+    encoder = load_analysis("oracle_phi").OracleEncoder(cfg.agent.cae, cfg.obs_shape)
     env = make_env(cfg.env)
     rng = np.random.default_rng(0)
     frames, targets = [], []

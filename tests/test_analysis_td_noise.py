@@ -2,33 +2,23 @@
 
 from __future__ import annotations
 
-import importlib.util
 from collections.abc import Callable
-from pathlib import Path
+from types import ModuleType
 
 import numpy as np
-import pytest
 import torch
 
 from icac.agent.cacla import CaclaLearner
 from icac.agent.config import AgentConfig
 from icac.agent.replay import Batch
 
-SCRIPT = Path(__file__).resolve().parents[1] / "analysis" / "td_noise.py"
 OBS, A = (8, 8, 3), 2
 
 
-def failure_terms(monkeypatch: pytest.MonkeyPatch) -> Callable:
-    monkeypatch.syspath_prepend(str(SCRIPT.parent))  # the script imports its sibling modules
-    spec = importlib.util.spec_from_file_location("td_noise", SCRIPT)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module.failure_terms
-
-
 def test_failure_terms_match_the_update_and_vanish_where_nothing_moved(
-    monkeypatch: pytest.MonkeyPatch,
+    load_analysis: Callable[[str], ModuleType],
 ) -> None:
+    failure_terms = load_analysis("td_noise").failure_terms
     torch.manual_seed(0)
     cfg = AgentConfig(algo="cacla")
     cfg.cae.encoder_filters, cfg.cae.decoder_filters = (4, 4, 2), (4, 4, 4)
@@ -44,7 +34,7 @@ def test_failure_terms_match_the_update_and_vanish_where_nothing_moved(
         next_obs=obs.copy(),  # the same frame: V(s') − V(s) is 0
         dones=np.array([0, 1, 0, 0, 1, 0], dtype=np.float32),
     )
-    terms = failure_terms(monkeypatch)(algo, batch)
+    terms = failure_terms(algo, batch)
     np.testing.assert_array_equal(terms["failed"], [True, False, True, True, False, True])
     np.testing.assert_allclose(terms["arm"], 0.0, atol=1e-6)
     np.testing.assert_allclose(terms["lag"], 0.0, atol=1e-6)  # targets are copies at the start
@@ -54,7 +44,7 @@ def test_failure_terms_match_the_update_and_vanish_where_nothing_moved(
         td = (y - algo.value(algo.encoder(x))).numpy()
     np.testing.assert_allclose(terms["td"], td, atol=1e-5)
     algo.update(batch)  # now the online nets moved away from the targets
-    moved = failure_terms(monkeypatch)(algo, batch)
+    moved = failure_terms(algo, batch)
     assert np.abs(moved["lag"]).max() > 1e-4
     np.testing.assert_allclose(moved["td_online"] - moved["td"], -cfg.optim.gamma
                                * (1 - batch.dones) * moved["lag"], atol=1e-5)  # fmt: skip
