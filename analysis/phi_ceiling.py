@@ -25,14 +25,14 @@ import numpy as np
 import torch
 from oracle_phi import OracleEncoder
 from phi_stats import probe_r2
-from variants import add_variant_argument, agent_variants
+from variants import add_run_arguments, add_variant_argument, agent_variants, reach_config
 
 from icac.agent.actor_core import ActorCore
 from icac.agent.config import AgentConfig
 from icac.agent.learner_core import LearnerCore
 from icac.agent.loop import run_in_process
 from icac.agent.networks import Actor, to_float_nchw
-from icac.services.config import EnvConfig, RunConfig, build_config, env_spec
+from icac.services.config import EnvConfig, RunConfig, env_spec
 from icac.sim_workers.make import make_env
 from icac.sim_workers.reach import JOINT_LIMIT, ReachEnv
 
@@ -147,10 +147,7 @@ def parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="phi_ceiling", description=__doc__.split("\n\n")[0])
     p.add_argument("--episodes", type=int, default=3000)
     p.add_argument("--every", type=int, default=500, help="episodes between ceiling rows")
-    p.add_argument("--reward", choices=["dense", "sparse"], default="sparse")
-    p.add_argument("--algo", choices=["icac", "cacla"], default="cacla")
-    p.add_argument("--preset", choices=["paper", "quick", "tiny"], default="quick")
-    p.add_argument("--seed", type=int, default=0)
+    add_run_arguments(p, algo="cacla")
     p.add_argument("--fit", type=int, default=2000, help="reset frames the actor is fitted on")
     p.add_argument("--fresh", type=int, default=300, help="other targets it is checked on")
     add_variant_argument(p)
@@ -186,9 +183,7 @@ def run_variant(
 
 def main(argv: list[str] | None = None) -> int:
     args = parser().parse_args(argv)
-    base = build_config(
-        preset_name=args.preset, env="reach", reward=args.reward, algo=args.algo, seed=args.seed
-    )
+    base = reach_config(args)
     frames = TargetFrames(base.env, args.fit, args.fresh, seed=12345)
     oracle = OracleEncoder(base.agent.cae, base.obs_shape)
 

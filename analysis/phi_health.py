@@ -18,12 +18,12 @@ import time
 
 import numpy as np
 from phi_stats import active_units, probe_frames, probe_r2
-from variants import add_variant_argument, agent_variants
+from variants import add_run_arguments, add_variant_argument, agent_variants, reach_config
 
 from icac.agent.actor_core import ActorCore
 from icac.agent.learner_core import LearnerCore
 from icac.agent.loop import run_in_process
-from icac.services.config import build_config, env_spec
+from icac.services.config import env_spec
 from icac.sim_workers.make import make_env
 
 
@@ -66,10 +66,7 @@ def parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="phi_health", description=__doc__.split("\n\n")[0])
     p.add_argument("--episodes", type=int, default=600)
     p.add_argument("--every", type=int, default=100)
-    p.add_argument("--reward", choices=["dense", "sparse"], default="sparse")
-    p.add_argument("--algo", choices=["icac", "cacla"], default="icac")
-    p.add_argument("--preset", choices=["paper", "quick", "tiny"], default="quick")
-    p.add_argument("--seed", type=int, default=0)
+    add_run_arguments(p, algo="icac")
     p.add_argument("--frames", type=int, default=400, help="probe frames")
     p.add_argument(
         "--test-every",
@@ -83,9 +80,7 @@ def parser() -> argparse.ArgumentParser:
 
 def main(argv: list[str] | None = None) -> int:
     args = parser().parse_args(argv)
-    base = build_config(
-        preset_name=args.preset, env="reach", reward=args.reward, algo=args.algo, seed=args.seed
-    )
+    base = reach_config(args)
     obs, targets, grippers = probe_frames(base.env, args.frames, seed=12345)
     action_dim = env_spec("reach").action_dim
     print(f"{'variant':<14}{'episode':>8}{'updates':>8}{'alive':>6}{'R² target':>10}"

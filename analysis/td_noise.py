@@ -24,14 +24,14 @@ from collections.abc import Callable
 import numpy as np
 import torch
 from oracle_phi import oracle_encoders
-from variants import add_variant_argument, agent_variants
+from variants import add_run_arguments, add_variant_argument, agent_variants, reach_config
 
 from icac.agent.actor_core import ActorCore
 from icac.agent.cacla import CaclaLearner
 from icac.agent.learner_core import LearnerCore
 from icac.agent.loop import run_in_process
 from icac.agent.replay import Batch
-from icac.services.config import build_config, env_spec
+from icac.services.config import env_spec
 from icac.sim_workers.make import make_env
 from icac.sim_workers.reach import SUCCESS_REWARD
 
@@ -98,10 +98,7 @@ def parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="td_noise", description=__doc__.split("\n\n")[0])
     p.add_argument("--episodes", type=int, default=1000)
     p.add_argument("--every", type=int, default=200, help="updates per printed row")
-    p.add_argument("--reward", choices=["dense", "sparse"], default="sparse")
-    p.add_argument("--algo", choices=["icac", "cacla"], default="cacla")
-    p.add_argument("--preset", choices=["paper", "quick", "tiny"], default="quick")
-    p.add_argument("--seed", type=int, default=0)
+    add_run_arguments(p, algo="cacla")
     p.add_argument("--oracle", action="store_true", help="φ from the oracle encoder")
     add_variant_argument(p)
     return p
@@ -112,9 +109,7 @@ def main(argv: list[str] | None = None) -> int:
     if args.reward != "sparse":
         print("td_noise: failed steps are only told apart on sparse rewards", file=sys.stderr)
         return 2
-    base = build_config(
-        preset_name=args.preset, env="reach", reward=args.reward, algo=args.algo, seed=args.seed
-    )
+    base = reach_config(args)
     print(f"{'variant':<12}" + "".join(f"{c:>14}" for c in COLUMNS))
     action_dim = env_spec("reach").action_dim
     for name, cfg in agent_variants(args, base):

@@ -1,4 +1,5 @@
-"""`--variant NAME JSON`: agent-config overrides that the analysis scripts run side by side."""
+"""Options the in-process analysis scripts share: the run (reward, algo, preset, seed) and
+`--variant NAME JSON`, agent-config overrides run side by side."""
 
 from __future__ import annotations
 
@@ -6,7 +7,22 @@ import argparse
 import json
 
 from icac.agent.config import AgentConfig
-from icac.services.config import RunConfig, deep_merge
+from icac.services.config import RunConfig, build_config, deep_merge
+
+
+def add_run_arguments(p: argparse.ArgumentParser, algo: str) -> None:
+    """--reward, --algo (default `algo`), --preset and --seed of an in-process reach run."""
+    p.add_argument("--reward", choices=["dense", "sparse"], default="sparse")
+    p.add_argument("--algo", choices=["icac", "cacla"], default=algo)
+    p.add_argument("--preset", choices=["paper", "quick", "tiny"], default="quick")
+    p.add_argument("--seed", type=int, default=0)
+
+
+def reach_config(args: argparse.Namespace) -> RunConfig:
+    """The reach run config that `add_run_arguments`' options name."""
+    return build_config(
+        preset_name=args.preset, env="reach", reward=args.reward, algo=args.algo, seed=args.seed
+    )
 
 
 def add_variant_argument(p: argparse.ArgumentParser) -> None:
