@@ -18,7 +18,7 @@ from __future__ import annotations
 import argparse
 import sys
 import time
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from typing import Any
 from unittest import mock
@@ -34,6 +34,7 @@ from icac.agent.actor_core import ActorCore
 from icac.agent.config import AgentConfig, CAEConfig
 from icac.agent.learner_core import LearnerCore
 from icac.agent.loop import run_in_process
+from icac.agent.networks import to_float_nchw
 from icac.services.config import RunConfig, build_config, env_spec
 from icac.sim_workers.make import make_env
 
@@ -57,6 +58,19 @@ class OracleEncoder(nn.Module):
         phi = torch.zeros(len(x), self.phi_dim, dtype=x.dtype, device=x.device)
         phi[:, 0], phi[:, 1] = cx, cy
         return phi
+
+
+def oracle_features(
+    cae: CAEConfig, obs_shape: tuple[int, int, int]
+) -> Callable[[np.ndarray], np.ndarray]:
+    """uint8 NHWC frames → the oracle φ as a float32 array (for fits outside a learner)."""
+    encoder = OracleEncoder(cae, obs_shape)
+
+    def phi(obs: np.ndarray) -> np.ndarray:
+        with torch.no_grad():
+            return encoder(to_float_nchw(obs)).numpy()
+
+    return phi
 
 
 @contextmanager

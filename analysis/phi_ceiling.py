@@ -23,7 +23,7 @@ from typing import Literal
 
 import numpy as np
 import torch
-from oracle_phi import OracleEncoder
+from oracle_phi import oracle_features
 from phi_stats import probe_r2
 from variants import add_run_arguments, add_variant_argument, agent_variants, reach_config
 
@@ -31,7 +31,7 @@ from icac.agent.actor_core import ActorCore
 from icac.agent.config import AgentConfig
 from icac.agent.learner_core import LearnerCore
 from icac.agent.loop import run_in_process
-from icac.agent.networks import Actor, to_float_nchw
+from icac.agent.networks import Actor
 from icac.services.config import EnvConfig, RunConfig, env_spec
 from icac.sim_workers.make import make_env
 from icac.sim_workers.reach import JOINT_LIMIT, ReachEnv
@@ -71,7 +71,7 @@ class TargetFrames:
 
         A target sampled at the rim of the workspace (its 1 mm cell counts as reachable) may lie
         just beyond full stretch: the arm then stretches toward it (`plane_ik` clips)."""
-        rel = target - self.env.model.body("link1").pos[:2]
+        rel = target - self.env.workspace.base_xy
         q2, q3, _ = self.env.arm.plane_ik(np.asarray(np.hypot(*rel)))
         q = np.array([np.arctan2(rel[1], rel[0]), float(q2), float(q3)])
         return np.clip(q / JOINT_LIMIT, -1.0, 1.0).astype(np.float32)
@@ -185,12 +185,7 @@ def main(argv: list[str] | None = None) -> int:
     args = parser().parse_args(argv)
     base = reach_config(args)
     frames = TargetFrames(base.env, args.fit, args.fresh, seed=12345)
-    oracle = OracleEncoder(base.agent.cae, base.obs_shape)
-
-    def oracle_phi(obs: np.ndarray) -> np.ndarray:
-        with torch.no_grad():
-            return oracle(to_float_nchw(obs)).numpy()
-
+    oracle_phi = oracle_features(base.agent.cae, base.obs_shape)
     print(f"{'variant':<12}{'episode':>8}{'R² target':>10}{'fit test':>10}{'fit fresh':>10}"
           f"{'RL test':>10}{'RL fresh':>10}{'s':>6}")  # fmt: skip
     row = ceiling_row(frames, oracle_phi, None, base.agent.heads.actor_hidden, args.seed)

@@ -8,7 +8,6 @@ from types import ModuleType
 import numpy as np
 import torch
 
-from icac.agent.networks import to_float_nchw
 from icac.services.config import build_config
 
 
@@ -21,17 +20,16 @@ def test_the_fitted_actor_reaches_with_the_oracle_phi_and_not_with_a_blind_one(
     labels = frames.best_actions
     assert frames.success(labels[:40], "fit") == 1.0  # every IK label hits in one step
 
-    oracle = load_analysis("oracle_phi").OracleEncoder(cfg.agent.cae, cfg.obs_shape)
-
-    def oracle_phi(obs: np.ndarray) -> np.ndarray:
-        with torch.no_grad():
-            return oracle(to_float_nchw(obs)).numpy()
+    oracle_phi = load_analysis("oracle_phi").oracle_features(cfg.agent.cae, cfg.obs_shape)
 
     def blind_phi(obs: np.ndarray) -> np.ndarray:
         return np.zeros((len(obs), cfg.agent.cae.phi_dim), dtype=np.float32)
 
-    for phi_of, low, high in [(oracle_phi, 0.9, 1.0), (blind_phi, 0.0, 0.4)]:
+    for name, phi_of, low, high in [
+        ("oracle", oracle_phi, 0.9, 1.0),
+        ("blind", blind_phi, 0.0, 0.4),
+    ]:
         actor = ceiling.fit_actor(phi_of(frames.fit_obs), labels, hidden=20, seed=0)
         with torch.no_grad():
             actions = actor(torch.from_numpy(phi_of(frames.test_obs))).numpy()
-        assert low <= frames.success(actions, "test") <= high, phi_of.__name__
+        assert low <= frames.success(actions, "test") <= high, name
