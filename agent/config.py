@@ -9,7 +9,7 @@ from __future__ import annotations
 
 from typing import Literal
 
-from pydantic import BaseModel, ConfigDict, Field, PositiveFloat, PositiveInt
+from pydantic import BaseModel, ConfigDict, Field, PositiveFloat, PositiveInt, model_validator
 
 Algo = Literal["icac", "cacla", "ddpg"]
 Precision = Literal["fp32", "bf16", "auto"]  # auto: bf16 where the device has it natively
@@ -82,13 +82,25 @@ class ReplayConfig(_Strict):
 class RateLimiterConfig(_Strict):
     """Samples-per-insert limiter (Reverb's SampleToInsertRatio + MinSize).
 
-    updates_per_transition = 0.1 is the reach experiment (one update per 10-step episode);
-    1.0 is Algorithm 1 (one update per step).
+    The learner owes updates_per_transition updates per transition plus updates_per_episode per
+    episode. 0.1 per transition is one update per 10-step episode; updates_per_episode 1.0 (with
+    0 per transition) is one update at the end of each episode however short (Sec. 3.2.1);
+    1.0 per transition is Algorithm 1 (one update per step).
     """
 
-    updates_per_transition: PositiveFloat = 0.1
+    updates_per_transition: float = Field(0.1, ge=0.0)
+    updates_per_episode: float = Field(0.0, ge=0.0)
     min_size: PositiveInt = 64  # transitions in replay before the first update
     max_owed_updates: PositiveFloat = 16.0  # inserts wait while more updates than this are owed
+
+    @model_validator(mode="after")
+    def _some_updates(self) -> RateLimiterConfig:
+        if self.updates_per_transition == 0.0 and self.updates_per_episode == 0.0:
+            raise ValueError(
+                "updates_per_transition and updates_per_episode are both 0: the learner would "
+                "never train; set one of them > 0"
+            )
+        return self
 
 
 class ITMConfig(_Strict):

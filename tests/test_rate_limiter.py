@@ -36,6 +36,32 @@ def test_ratio_one_is_one_update_per_transition() -> None:
     assert _updates_per_episode(limiter, episodes=5, steps=10) == [10] * 5
 
 
+def test_one_update_per_episode_whatever_its_length() -> None:
+    """Sec. 3.2.1's "training at the end of each episode": a 1-step success earns as much
+    training as a 10-step miss (0.1 per transition would give it a tenth)."""
+    limiter = RateLimiter(0.0, min_size=1, max_owed_updates=16, updates_per_episode=1.0)
+    lengths = [10, 1, 3, 1, 10, 2]
+    counts = []
+    size = 0
+    for steps in lengths:
+        assert limiter.can_insert(steps)
+        limiter.record_insert(steps)
+        size += steps
+        counts.append(0)
+        while limiter.can_update(size):
+            limiter.record_update()
+            counts[-1] += 1
+    assert counts == [1] * len(lengths)
+    assert (limiter.inserts, limiter.episodes, limiter.updates) == (27, 6, 6)
+
+
+def test_both_ratios_add_up() -> None:
+    limiter = RateLimiter(0.5, min_size=1, max_owed_updates=16, updates_per_episode=2.0)
+    limiter.record_insert(4)
+    assert limiter.owed == pytest.approx(4.0)  # 4 · 0.5 + 1 · 2
+    assert limiter.can_insert(8) and not limiter.can_insert(21)  # 4 + 8·0.5 + 2 = 10; 4 + 12.5
+
+
 def test_no_update_before_min_size() -> None:
     limiter = RateLimiter(updates_per_transition=0.1, min_size=64, max_owed_updates=16)
     # Episodes 1-6 (60 transitions) are below min_size; the 7th makes the 7 owed updates due.
@@ -81,4 +107,25 @@ def test_from_config_and_state_round_trip() -> None:
     with pytest.raises(ValueError):
         restored.load_state_dict({"inserts": -1, "updates": 0})
     with pytest.raises(ValueError):
-        RateLimiter(0.0, 1, 1.0)
+        RateLimiter(0.0, 1, 1.0)  # neither ratio > 0: the learner would never train
+    with pytest.raises(ValueError):
+        RateLimiter(0.1, 1, 1.0, updates_per_episode=-1.0)
+
+
+def test_episodes_survive_a_state_round_trip_and_old_states_load() -> None:
+    limiter = RateLimiter(0.0, min_size=1, max_owed_updates=16, updates_per_episode=1.0)
+    for steps in (10, 2, 1):
+        limiter.record_insert(steps)
+    limiter.record_update()
+    restored = RateLimiter(0.0, min_size=1, max_owed_updates=16, updates_per_episode=1.0)
+    restored.load_state_dict(limiter.state_dict())
+    assert (restored.episodes, restored.owed) == (3, pytest.approx(2.0))
+    restored.load_state_dict({"inserts": 13, "updates": 1})  # saved before episodes counted
+    assert restored.episodes == 0
+
+
+def test_config_refuses_a_learner_that_never_trains() -> None:
+    with pytest.raises(ValueError, match="never train"):
+        RateLimiterConfig(updates_per_transition=0.0)
+    cfg = RateLimiterConfig(updates_per_transition=0.0, updates_per_episode=1.0)
+    assert RateLimiter.from_config(cfg).updates_per_episode == 1.0
