@@ -83,13 +83,13 @@ class RateLimiterConfig(_Strict):
     """Samples-per-insert limiter (Reverb's SampleToInsertRatio + MinSize).
 
     The learner owes updates_per_transition updates per transition plus updates_per_episode per
-    episode. 0.1 per transition is one update per 10-step episode; updates_per_episode 1.0 (with
-    0 per transition) is one update at the end of each episode however short (Sec. 3.2.1);
-    1.0 per transition is Algorithm 1 (one update per step).
+    episode. The defaults are the reach experiment: one update at the end of each episode,
+    however early a success ended it (Sec. 3.2.1); 1.0 per transition and 0 per episode is
+    Algorithm 1 (one update per step), the grasp and Dot presets.
     """
 
-    updates_per_transition: float = Field(0.1, ge=0.0)
-    updates_per_episode: float = Field(0.0, ge=0.0)
+    updates_per_transition: float = Field(0.0, ge=0.0)
+    updates_per_episode: float = Field(1.0, ge=0.0)
     min_size: PositiveInt = 64  # transitions in replay before the first update
     max_owed_updates: PositiveFloat = 16.0  # inserts wait while more updates than this are owed
 

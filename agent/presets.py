@@ -3,7 +3,7 @@
 `paper` and `quick` run bf16 autocast where the hardware computes bf16 natively (precision
 "auto"); that changes rounding, not the algorithm. `tiny` stays fp32.
 
-The env-specific numbers (image size per preset, updates per transition) live in one table.
+The env-specific numbers (image size per preset, training ratio) live in one table.
 """
 
 from __future__ import annotations
@@ -11,22 +11,25 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Literal
 
-from icac.agent.config import AgentConfig
+from icac.agent.config import AgentConfig, RateLimiterConfig
 
 PresetName = Literal["paper", "quick", "tiny"]
 
 
 @dataclass(frozen=True)
 class EnvPreset:
-    """Per-env numbers: image (H, W) for each preset and the training ratio."""
+    """Per-env numbers: image (H, W) for each preset and the training ratio (updates owed per
+    stored transition and per stored episode)."""
 
     image_hw: dict[str, tuple[int, int]]
     updates_per_transition: float
+    updates_per_episode: float = 0.0
 
 
 ENV_PRESETS: dict[str, EnvPreset] = {
-    # Sec. 3.2.1: 84×84, one update at the end of each 10-step episode (0.1 per transition).
-    "reach": EnvPreset({"paper": (84, 84), "quick": (48, 48), "tiny": (24, 24)}, 0.1),
+    # Sec. 3.2.1: 84×84, "training was done at the end of each episode": one update per
+    # episode, however early a success ended it.
+    "reach": EnvPreset({"paper": (84, 84), "quick": (48, 48), "tiny": (24, 24)}, 0.0, 1.0),
     # Sec. 3.2.2: 32×64; Alg. 1 trains once per step (1.0).
     "grasp": EnvPreset({"paper": (32, 64), "quick": (32, 64), "tiny": (16, 32)}, 1.0),
     # The Dot test env draws a 12×12 canvas; one update per step.
@@ -43,7 +46,10 @@ def preset(name: PresetName, env: str) -> AgentConfig:
     """The AgentConfig of preset `name` for `env` ("reach", "grasp" or "dot")."""
     spec = _env(env)
     cfg = AgentConfig()
-    cfg.rate.updates_per_transition = spec.updates_per_transition
+    cfg.rate = RateLimiterConfig(
+        updates_per_transition=spec.updates_per_transition,
+        updates_per_episode=spec.updates_per_episode,
+    )
     if name == "paper":
         cfg.precision = "auto"  # bf16 only where the CPU (or GPU) computes it natively
         return cfg

@@ -82,7 +82,7 @@ def main() -> None:
     rate = (
         {}
         if args.updates_per_transition is None
-        else {"updates_per_transition": args.updates_per_transition}
+        else {"updates_per_transition": args.updates_per_transition, "updates_per_episode": 0.0}
     )
     override.write_text(json.dumps({"agent": {"rate": rate}}))
     procs: list[subprocess.Popen] = []

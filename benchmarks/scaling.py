@@ -96,7 +96,9 @@ def main() -> None:
 
     print(f"\nrate limiter relaxed ({args.relaxed} updates per transition)")
     print(f"{'N':>2} {'env_steps/s':>11} {'per_worker':>10} {'episodes':>8} {'workers_seen':>12}")
-    relaxed = {"agent": {"rate": {"updates_per_transition": args.relaxed}}}
+    relaxed = {
+        "agent": {"rate": {"updates_per_transition": args.relaxed, "updates_per_episode": 0.0}}
+    }
     cluster = Cluster(work / "relaxed", args.env, args.preset, relaxed)
     try:
         for n in args.workers:

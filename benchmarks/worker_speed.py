@@ -2,11 +2,11 @@
 
 Run: ``.venv/bin/python benchmarks/worker_speed.py [--preset quick] [--episodes 40] [--rounds 3]``.
 A real ``icac-learner`` runs in its own process group (Deep CACLA, training nearly off:
-updates_per_transition 0.001, so acks come as soon as an episode is stored). In this process the
-sim worker's own loop (`run_sim_worker`: WorkerRuntime, ActorCore, Zenoh puts, acks) runs
---rounds blocks of --episodes; after each block, from its per-episode callback, the bare loop
-(`rollout`: the same env steps and policy forward passes, nothing sent) runs as many episodes,
-timed apart. The ratio of their env steps/s is the cost of being a worker.
+updates_per_transition 0.001 and none per episode, so acks come as soon as an episode is
+stored). In this process the sim worker's own loop (`run_sim_worker`: WorkerRuntime, ActorCore,
+Zenoh puts, acks) runs --rounds blocks of --episodes; after each block, from its per-episode
+callback, the bare loop (`rollout`: the same env steps and policy forward passes, nothing sent)
+runs as many episodes, timed apart. The ratio of their env steps/s is the cost of being a worker.
 """
 
 from __future__ import annotations
@@ -38,7 +38,11 @@ from icac.sim_workers.worker import run_sim_worker
 
 def start_learner(work: Path, endpoint: str, preset: str) -> subprocess.Popen:
     overrides = work / "relaxed.json"
-    overrides.write_text(json.dumps({"agent": {"rate": {"updates_per_transition": 0.001}}}))
+    overrides.write_text(
+        json.dumps(
+            {"agent": {"rate": {"updates_per_transition": 0.001, "updates_per_episode": 0.0}}}
+        )
+    )
     argv = [
         *(sys.executable, "-m", "icac.services.learner_cli", "--run-dir", str(work / "run")),
         *("--listen", endpoint, "--env", "reach", "--algo", "cacla", "--preset", preset),

@@ -29,7 +29,7 @@ LIGHT = {
     "schedule": {"eval_every": 100_000, "publish_every": 2, "metrics_every": 1,
                  "checkpoint_every": 10},
     "transport": {"resend_after_s": 1.0, "max_resend_after_s": 2.0},
-    "agent": {"rate": {"min_size": 16, "updates_per_transition": 0.2}},
+    "agent": {"rate": {"min_size": 16, "updates_per_transition": 0.2, "updates_per_episode": 0.0}},
 }  # fmt: skip
 
 

@@ -22,7 +22,7 @@ PER_WORKER = 30
 LIGHT = {
     "schedule": {"eval_every": 100_000, "publish_every": 2, "metrics_every": 1},
     "transport": {"resend_after_s": 1.0, "max_resend_after_s": 2.0},
-    "agent": {"rate": {"min_size": 16, "updates_per_transition": 0.2}},
+    "agent": {"rate": {"min_size": 16, "updates_per_transition": 0.2, "updates_per_episode": 0.0}},
 }
 
 

@@ -35,7 +35,7 @@ DOT_TINY = build_config(preset_name="tiny", env="dot", reward="dense", algo="ica
 LIGHT = {
     "schedule": {"eval_every": 15, "eval_episodes": 3, "publish_every": 2, "metrics_every": 1},
     "transport": {"resend_after_s": 1.0, "max_resend_after_s": 2.0},
-    "agent": {"rate": {"min_size": 16, "updates_per_transition": 0.2}},
+    "agent": {"rate": {"min_size": 16, "updates_per_transition": 0.2, "updates_per_episode": 0.0}},
 }
 
 

@@ -92,7 +92,8 @@ def test_long_episode_cannot_deadlock() -> None:
 
 
 def test_from_config_and_state_round_trip() -> None:
-    limiter = RateLimiter.from_config(RateLimiterConfig())
+    cfg = RateLimiterConfig(updates_per_transition=0.1, updates_per_episode=0.0)
+    limiter = RateLimiter.from_config(cfg)
     assert (limiter.updates_per_transition, limiter.min_size, limiter.max_owed_updates) == (
         0.1,
         64,
@@ -100,7 +101,7 @@ def test_from_config_and_state_round_trip() -> None:
     )
     limiter.record_insert(100)
     limiter.record_update(3)
-    restored = RateLimiter.from_config(RateLimiterConfig())
+    restored = RateLimiter.from_config(cfg)
     restored.load_state_dict(limiter.state_dict())
     assert restored.owed == pytest.approx(7.0)
     assert restored.can_update(100) and restored.can_insert(10)
@@ -126,6 +127,6 @@ def test_episodes_survive_a_state_round_trip_and_old_states_load() -> None:
 
 def test_config_refuses_a_learner_that_never_trains() -> None:
     with pytest.raises(ValueError, match="never train"):
-        RateLimiterConfig(updates_per_transition=0.0)
-    cfg = RateLimiterConfig(updates_per_transition=0.0, updates_per_episode=1.0)
-    assert RateLimiter.from_config(cfg).updates_per_episode == 1.0
+        RateLimiterConfig(updates_per_episode=0.0)  # the default per transition is 0
+    limiter = RateLimiter.from_config(RateLimiterConfig())  # the reach experiment's ratio
+    assert (limiter.updates_per_transition, limiter.updates_per_episode) == (0.0, 1.0)
