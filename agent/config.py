@@ -7,7 +7,7 @@ documented in docs/algorithm.md.
 
 from __future__ import annotations
 
-from typing import Literal
+from typing import Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, PositiveFloat, PositiveInt, model_validator
 
@@ -92,6 +92,15 @@ class RateLimiterConfig(_Strict):
     updates_per_episode: float = Field(1.0, ge=0.0)
     min_size: PositiveInt = 64  # transitions in replay before the first update
     max_owed_updates: PositiveFloat = 16.0  # inserts wait while more updates than this are owed
+
+    @model_validator(mode="before")
+    @classmethod
+    def _older_config(cls, data: Any) -> Any:
+        """A section naming only updates_per_transition owes none per episode: so a config.json
+        written before updates_per_episode existed resumes with the ratio it ran at."""
+        if isinstance(data, dict) and "updates_per_transition" in data:
+            return {"updates_per_episode": 0.0, **data}
+        return data
 
     @model_validator(mode="after")
     def _some_updates(self) -> RateLimiterConfig:

@@ -10,7 +10,8 @@ At the end, for each held-out target: how far the policy's action misses it, and
 training successes (with exploration) happened within NEAR m of it over the whole run.
 
     .venv/bin/python analysis/oracle_phi.py --episodes 3000 --test-every 250 \\
-        --variant upt01 '{}' --variant upt1 '{"rate": {"updates_per_transition": 1.0}}'
+        --variant per_episode '{}' \\
+        --variant per_step '{"rate": {"updates_per_transition": 1.0, "updates_per_episode": 0}}'
 """
 
 from __future__ import annotations

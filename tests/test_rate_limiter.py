@@ -125,6 +125,15 @@ def test_episodes_survive_a_state_round_trip_and_old_states_load() -> None:
     assert restored.episodes == 0
 
 
+def test_an_older_config_keeps_its_ratio() -> None:
+    """config.json of a run started before updates_per_episode existed: resuming it must not
+    add the new default of one update per episode."""
+    old = RateLimiterConfig.model_validate({"updates_per_transition": 0.1, "min_size": 64})
+    assert (old.updates_per_transition, old.updates_per_episode) == (0.1, 0.0)
+    both = RateLimiterConfig.model_validate_json(RateLimiterConfig().model_dump_json())
+    assert (both.updates_per_transition, both.updates_per_episode) == (0.0, 1.0)
+
+
 def test_config_refuses_a_learner_that_never_trains() -> None:
     with pytest.raises(ValueError, match="never train"):
         RateLimiterConfig(updates_per_episode=0.0)  # the default per transition is 0
