@@ -10,10 +10,12 @@ from icac.agent.config import AgentConfig
 from icac.services.config import RunConfig, build_config, deep_merge
 
 
-def add_run_arguments(p: argparse.ArgumentParser, algo: str) -> None:
-    """--reward, --algo (default `algo`), --preset and --seed of an in-process reach run."""
+def add_run_arguments(
+    p: argparse.ArgumentParser, algo: str, algos: tuple[str, ...] = ("icac", "cacla")
+) -> None:
+    """--reward, --algo (one of `algos`, default `algo`), --preset and --seed of a run."""
     p.add_argument("--reward", choices=["dense", "sparse"], default="sparse")
-    p.add_argument("--algo", choices=["icac", "cacla"], default=algo)
+    p.add_argument("--algo", choices=list(algos), default=algo)
     p.add_argument("--preset", choices=["paper", "quick", "tiny"], default="quick")
     p.add_argument("--seed", type=int, default=0)
 

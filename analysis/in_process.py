@@ -1,0 +1,110 @@
+"""Train one run in process and write it as a run directory that icac-plot reads.
+
+The learner and actor cores of the distributed system driven by agent/loop.py on one thread,
+without Zenoh: for runs the 2 vCPUs here cannot afford as learner + workers. The config is built
+as icac-experiment builds it (preset, then --config overrides). OUT gets config.json (the
+resolved RunConfig) and metrics.jsonl: an "episode" line per training episode and an "eval"
+line per test trial (schedule.eval_every, 20 held-out targets), keyed by "episodes" as the
+learner's metrics are. The test trials are printed as they end.
+
+    OMP_NUM_THREADS=1 .venv/bin/python analysis/in_process.py --algo ddpg --seed 0 \\
+        --episodes 3000 --out runs/in-process/reach-sparse-ddpg-s0
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+from typing import IO, Any
+
+import numpy as np
+from variants import add_run_arguments
+
+from icac.agent.actor_core import ActorCore
+from icac.agent.learner_core import LearnerCore
+from icac.agent.loop import run_in_process
+from icac.services.config import ConfigError, RunConfig, build_config, env_spec
+from icac.sim_workers.make import make_env
+
+
+class RunWriter:
+    """OUT/config.json and OUT/metrics.jsonl of one in-process run; refuses an OUT in use."""
+
+    def __init__(self, out: Path, cfg: RunConfig) -> None:
+        if (out / "metrics.jsonl").exists() or (out / "metrics.jsonl.gz").exists():
+            raise ConfigError(f"{out} already holds a run's metrics; choose another --out")
+        out.mkdir(parents=True, exist_ok=True)
+        (out / "config.json").write_text(cfg.to_json())
+        self._file: IO[str] = (out / "metrics.jsonl").open("w")
+
+    def write(self, record: dict[str, Any]) -> None:
+        """One loop record as a metrics line: "episode" renamed "episodes" (the count so far)."""
+        line = {k: v for k, v in record.items() if k != "episode"}
+        line["episodes"] = record["episode"]
+        self._file.write(json.dumps(line) + "\n")
+        self._file.flush()
+
+    def close(self) -> None:
+        self._file.close()
+
+
+def parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="in_process", description=__doc__.split("\n\n")[0])
+    p.add_argument("--out", type=Path, required=True, help="run directory to create")
+    p.add_argument("--env", choices=["reach", "grasp"], default="reach")
+    add_run_arguments(p, algo="icac", algos=("icac", "cacla", "ddpg"))
+    p.add_argument("--episodes", type=int, default=None, help="default: the config's 10,000")
+    p.add_argument("--config", type=Path, default=None, help="JSON overrides, as icac-experiment")
+    return p
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = parser().parse_args(argv)
+    try:
+        cfg = build_config(
+            preset_name=args.preset,
+            env=args.env,
+            reward=args.reward,
+            algo=args.algo,
+            seed=args.seed,
+            episodes=args.episodes,
+            config_file=args.config,
+        )
+        writer = RunWriter(args.out, cfg)
+    except ConfigError as err:
+        print(f"in_process: {err}", file=sys.stderr)
+        return 2
+    env = make_env(cfg.env)
+    action_dim = env_spec(cfg.env.name).action_dim
+    learner = LearnerCore(cfg.agent, cfg.obs_shape, action_dim)
+    actor = ActorCore(cfg.agent, cfg.obs_shape, action_dim, env.unwrapped.action_scale_deg)
+    started = time.monotonic()
+
+    def record(r: dict[str, Any]) -> None:
+        writer.write(r)
+        if r["kind"] == "eval":
+            print(f"test trial at {r['episode']}: return {r['mean_return']:.2f} "
+                  f"({time.monotonic() - started:.0f} s)", flush=True)  # fmt: skip
+
+    try:
+        run_in_process(
+            env,
+            learner,
+            actor,
+            cfg.schedule.episodes,
+            np.random.default_rng(cfg.agent.seed),
+            eval_every=cfg.schedule.eval_every,
+            eval_episodes=cfg.schedule.eval_episodes,
+            on_record=record,
+        )
+    finally:
+        writer.close()
+        env.close()
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,32 @@
+"""analysis/in_process.py: an in-process run becomes a run directory icac-plot reads."""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Callable
+from pathlib import Path
+from types import ModuleType
+
+from icac.services.plot import learning_stats, load_run
+
+
+def test_an_in_process_run_is_a_run_directory_icac_plot_reads(
+    load_analysis: Callable[[str], ModuleType], tmp_path: Path, capsys
+) -> None:
+    main = load_analysis("in_process").main
+    overrides = tmp_path / "overrides.json"
+    overrides.write_text(json.dumps({"schedule": {"eval_every": 3, "eval_episodes": 2}}))
+    out = tmp_path / "reach-sparse-ddpg-s1"
+    argv = ["--algo", "ddpg", "--seed", "1", "--preset", "tiny", "--episodes", "7"]
+    assert main([*argv, "--out", str(out), "--config", str(overrides)]) == 0
+    run = load_run(out)
+    assert (run.setting, run.algo, run.seed) == (("reach", "sparse"), "ddpg", 1)
+    assert run.eval_episodes.tolist() == [3, 6]  # every 3 training episodes, none at 7
+    assert len(run.train_returns) == 7
+    assert learning_stats(run)[0] == run.train_returns.mean()
+    assert capsys.readouterr().out.count("test trial at") == 2
+    # a second run into the same directory is refused, and the first run's files are kept
+    before = (out / "metrics.jsonl").read_text()
+    assert main([*argv, "--out", str(out)]) == 2
+    assert "already holds" in capsys.readouterr().err
+    assert (out / "metrics.jsonl").read_text() == before
