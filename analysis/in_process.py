@@ -36,9 +36,12 @@ class RunWriter:
     def __init__(self, out: Path, cfg: RunConfig) -> None:
         if (out / "metrics.jsonl").exists() or (out / "metrics.jsonl.gz").exists():
             raise ConfigError(f"{out} already holds a run's metrics; choose another --out")
-        out.mkdir(parents=True, exist_ok=True)
-        (out / "config.json").write_text(cfg.to_json())
-        self._file: IO[str] = (out / "metrics.jsonl").open("w")
+        try:
+            out.mkdir(parents=True, exist_ok=True)
+            (out / "config.json").write_text(cfg.to_json())
+            self._file: IO[str] = (out / "metrics.jsonl").open("w")
+        except OSError as err:
+            raise ConfigError(f"cannot write the run directory {out}: {err}") from err
 
     def write(self, record: dict[str, Any]) -> None:
         """One loop record as a metrics line: "episode" renamed "episodes" (the count so far)."""

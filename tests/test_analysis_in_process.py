@@ -30,3 +30,7 @@ def test_an_in_process_run_is_a_run_directory_icac_plot_reads(
     assert main([*argv, "--out", str(out)]) == 2
     assert "already holds" in capsys.readouterr().err
     assert (out / "metrics.jsonl").read_text() == before
+    blocked = tmp_path / "a-file"
+    blocked.write_text("")
+    assert main([*argv, "--out", str(blocked / "run")]) == 2
+    assert "cannot write the run directory" in capsys.readouterr().err
