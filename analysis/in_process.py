@@ -14,11 +14,10 @@ learner's metrics are. The test trials are printed as they end.
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 import time
 from pathlib import Path
-from typing import IO, Any
+from typing import Any
 
 import numpy as np
 from variants import add_run_arguments
@@ -27,31 +26,32 @@ from icac.agent.actor_core import ActorCore
 from icac.agent.learner_core import LearnerCore
 from icac.agent.loop import run_in_process
 from icac.services.config import ConfigError, RunConfig, build_config, env_spec
+from icac.services.metrics import MetricsLog
+from icac.services.plot import METRICS_FILES
 from icac.sim_workers.make import make_env
 
 
 class RunWriter:
-    """OUT/config.json and OUT/metrics.jsonl of one in-process run; refuses an OUT in use."""
+    """OUT/config.json and OUT/metrics.jsonl (services.metrics.MetricsLog) of one in-process
+    run; refuses an OUT that already holds a run's metrics."""
 
     def __init__(self, out: Path, cfg: RunConfig) -> None:
-        if (out / "metrics.jsonl").exists() or (out / "metrics.jsonl.gz").exists():
+        if any((out / name).exists() for name in METRICS_FILES):
             raise ConfigError(f"{out} already holds a run's metrics; choose another --out")
         try:
             out.mkdir(parents=True, exist_ok=True)
             (out / "config.json").write_text(cfg.to_json())
-            self._file: IO[str] = (out / "metrics.jsonl").open("w")
+            self._log = MetricsLog(out / METRICS_FILES[0])
         except OSError as err:
             raise ConfigError(f"cannot write the run directory {out}: {err}") from err
 
     def write(self, record: dict[str, Any]) -> None:
         """One loop record as a metrics line: "episode" renamed "episodes" (the count so far)."""
-        line = {k: v for k, v in record.items() if k != "episode"}
-        line["episodes"] = record["episode"]
-        self._file.write(json.dumps(line) + "\n")
-        self._file.flush()
+        fields = {k: v for k, v in record.items() if k not in ("kind", "episode")}
+        self._log.write(record["kind"], episodes=record["episode"], **fields)
 
     def close(self) -> None:
-        self._file.close()
+        self._log.close()
 
 
 def parser() -> argparse.ArgumentParser:
