@@ -8,10 +8,10 @@ from icac.agent.config import RateLimiterConfig
 from icac.agent.rate_limiter import RateLimiter
 
 
-def _updates_per_episode(limiter: RateLimiter, episodes: int, steps: int) -> list[int]:
-    """Insert whole episodes; after each, let the learner update while it may."""
+def _updates_per_episode(limiter: RateLimiter, lengths: list[int]) -> list[int]:
+    """Insert whole episodes of these lengths; after each, let the learner update while it may."""
     counts, size = [], 0
-    for _ in range(episodes):
+    for steps in lengths:
         assert limiter.can_insert(steps)
         limiter.record_insert(steps)
         size += steps
@@ -25,15 +25,15 @@ def _updates_per_episode(limiter: RateLimiter, episodes: int, steps: int) -> lis
 
 def test_ratio_point_one_is_one_update_per_ten_step_episode() -> None:
     limiter = RateLimiter(updates_per_transition=0.1, min_size=10, max_owed_updates=16)
-    assert _updates_per_episode(limiter, episodes=200, steps=10) == [1] * 200
+    assert _updates_per_episode(limiter, [10] * 200) == [1] * 200
     assert limiter.updates == 200 and limiter.owed == pytest.approx(0.0)
 
 
 def test_ratio_one_is_one_update_per_transition() -> None:
     limiter = RateLimiter(updates_per_transition=1.0, min_size=1, max_owed_updates=16)
-    assert _updates_per_episode(limiter, episodes=50, steps=1) == [1] * 50
+    assert _updates_per_episode(limiter, [1] * 50) == [1] * 50
     limiter = RateLimiter(updates_per_transition=1.0, min_size=1, max_owed_updates=16)
-    assert _updates_per_episode(limiter, episodes=5, steps=10) == [10] * 5
+    assert _updates_per_episode(limiter, [10] * 5) == [10] * 5
 
 
 def test_one_update_per_episode_whatever_its_length() -> None:
@@ -41,16 +41,7 @@ def test_one_update_per_episode_whatever_its_length() -> None:
     training as a 10-step miss (0.1 per transition would give it a tenth)."""
     limiter = RateLimiter(0.0, min_size=1, max_owed_updates=16, updates_per_episode=1.0)
     lengths = [10, 1, 3, 1, 10, 2]
-    counts = []
-    size = 0
-    for steps in lengths:
-        assert limiter.can_insert(steps)
-        limiter.record_insert(steps)
-        size += steps
-        counts.append(0)
-        while limiter.can_update(size):
-            limiter.record_update()
-            counts[-1] += 1
+    counts = _updates_per_episode(limiter, lengths)
     assert counts == [1] * len(lengths)
     assert (limiter.inserts, limiter.episodes, limiter.updates) == (27, 6, 6)
 
@@ -65,7 +56,7 @@ def test_both_ratios_add_up() -> None:
 def test_no_update_before_min_size() -> None:
     limiter = RateLimiter(updates_per_transition=0.1, min_size=64, max_owed_updates=16)
     # Episodes 1-6 (60 transitions) are below min_size; the 7th makes the 7 owed updates due.
-    assert _updates_per_episode(limiter, episodes=8, steps=10) == [0] * 6 + [7, 1]
+    assert _updates_per_episode(limiter, [10] * 8) == [0] * 6 + [7, 1]
 
 
 def test_inserts_refused_while_the_learner_is_behind() -> None:
