@@ -20,15 +20,13 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from cores import build_cores
 from variants import add_run_arguments
 
-from icac.agent.actor_core import ActorCore
-from icac.agent.learner_core import LearnerCore
 from icac.agent.loop import run_in_process
-from icac.services.config import ConfigError, RunConfig, build_config, env_spec
+from icac.services.config import ConfigError, RunConfig, build_config
 from icac.services.metrics import MetricsLog
 from icac.services.plot import METRICS_FILES
-from icac.sim_workers.make import make_env
 
 
 class RunWriter:
@@ -80,10 +78,7 @@ def main(argv: list[str] | None = None) -> int:
     except ConfigError as err:
         print(f"in_process: {err}", file=sys.stderr)
         return 2
-    env = make_env(cfg.env)
-    action_dim = env_spec(cfg.env.name).action_dim
-    learner = LearnerCore(cfg.agent, cfg.obs_shape, action_dim)
-    actor = ActorCore(cfg.agent, cfg.obs_shape, action_dim, env.unwrapped.action_scale_deg)
+    env, learner, actor = build_cores(cfg, cfg.agent)
     started = time.monotonic()
 
     def record(r: dict[str, Any]) -> None:

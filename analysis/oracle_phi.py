@@ -27,17 +27,16 @@ from unittest import mock
 import gymnasium as gym
 import numpy as np
 import torch
+from cores import build_cores
 from torch import nn
 from variants import add_variant_argument, agent_variants
 
 from icac.agent import cacla, policy
 from icac.agent.actor_core import ActorCore
 from icac.agent.config import AgentConfig, CAEConfig
-from icac.agent.learner_core import LearnerCore
 from icac.agent.loop import run_in_process
 from icac.agent.networks import to_float_nchw
-from icac.services.config import RunConfig, build_config, env_spec
-from icac.sim_workers.make import make_env
+from icac.services.config import RunConfig, build_config
 
 
 class OracleEncoder(nn.Module):
@@ -134,11 +133,9 @@ def parser() -> argparse.ArgumentParser:
 
 def run_variant(name: str, cfg: AgentConfig, base: RunConfig, args: argparse.Namespace) -> None:
     """Train one variant with the oracle encoder; print progress and each test trial."""
-    action_dim = env_spec("reach").action_dim
     with oracle_encoders():
-        learner = LearnerCore(cfg, base.obs_shape, action_dim)
-        env = SuccessLog(make_env(base.env))
-        actor = ActorCore(cfg, base.obs_shape, action_dim, env.unwrapped.action_scale_deg)
+        env, learner, actor = build_cores(base, cfg)
+    env = SuccessLog(env)
     started, successes = time.monotonic(), []
 
     def show(record: dict) -> None:

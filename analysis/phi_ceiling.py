@@ -23,16 +23,15 @@ from typing import Literal
 
 import numpy as np
 import torch
+from cores import build_cores
 from oracle_phi import oracle_features
 from phi_stats import probe_r2
 from variants import add_run_arguments, add_variant_argument, agent_variants, reach_config
 
-from icac.agent.actor_core import ActorCore
 from icac.agent.config import AgentConfig
-from icac.agent.learner_core import LearnerCore
 from icac.agent.loop import run_in_process
 from icac.agent.networks import Actor
-from icac.services.config import EnvConfig, RunConfig, env_spec
+from icac.services.config import EnvConfig, RunConfig
 from icac.sim_workers.make import make_env
 from icac.sim_workers.reach import JOINT_LIMIT, ReachEnv
 
@@ -158,10 +157,7 @@ def run_variant(
     name: str, cfg: AgentConfig, base: RunConfig, frames: TargetFrames, args: argparse.Namespace
 ) -> None:
     """Train one variant in process; a ceiling row every --every episodes, and its test trials."""
-    env = make_env(base.env)
-    action_dim = env_spec("reach").action_dim
-    learner = LearnerCore(cfg, base.obs_shape, action_dim)
-    actor = ActorCore(cfg, base.obs_shape, action_dim, env.unwrapped.action_scale_deg)
+    env, learner, actor = build_cores(base, cfg)
     started, rng = time.monotonic(), np.random.default_rng(args.seed)
 
     def rl_act(obs: np.ndarray) -> np.ndarray:

@@ -17,14 +17,12 @@ import sys
 import time
 
 import numpy as np
+from cores import build_cores
 from phi_stats import active_units, probe_frames, probe_r2
 from variants import add_run_arguments, add_variant_argument, agent_variants, reach_config
 
-from icac.agent.actor_core import ActorCore
 from icac.agent.learner_core import LearnerCore
 from icac.agent.loop import run_in_process
-from icac.services.config import env_spec
-from icac.sim_workers.make import make_env
 
 
 class Tracker:
@@ -82,13 +80,10 @@ def main(argv: list[str] | None = None) -> int:
     args = parser().parse_args(argv)
     base = reach_config(args)
     obs, targets, grippers = probe_frames(base.env, args.frames, seed=12345)
-    action_dim = env_spec("reach").action_dim
     print(f"{'variant':<14}{'episode':>8}{'updates':>8}{'alive':>6}{'R² target':>10}"
           f"{'R² gripper':>11}{'train succ':>11}{'s':>6}")  # fmt: skip
     for name, cfg in agent_variants(args, base):
-        env = make_env(base.env)
-        learner = LearnerCore(cfg, base.obs_shape, action_dim)
-        actor = ActorCore(cfg, base.obs_shape, action_dim, env.unwrapped.action_scale_deg)
+        env, learner, actor = build_cores(base, cfg)
         rng = np.random.default_rng(args.seed)
         tracker = Tracker(name, learner, (obs, targets, grippers), args.every)
         run_in_process(

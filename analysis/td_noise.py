@@ -23,16 +23,13 @@ from collections.abc import Callable
 
 import numpy as np
 import torch
+from cores import build_cores
 from oracle_phi import oracle_encoders
 from variants import add_run_arguments, add_variant_argument, agent_variants, reach_config
 
-from icac.agent.actor_core import ActorCore
 from icac.agent.cacla import CaclaLearner
-from icac.agent.learner_core import LearnerCore
 from icac.agent.loop import run_in_process
 from icac.agent.replay import Batch
-from icac.services.config import env_spec
-from icac.sim_workers.make import make_env
 from icac.sim_workers.reach import SUCCESS_REWARD
 
 COLUMNS = (
@@ -111,12 +108,9 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     base = reach_config(args)
     print(f"{'variant':<12}" + "".join(f"{c:>14}" for c in COLUMNS))
-    action_dim = env_spec("reach").action_dim
     for name, cfg in agent_variants(args, base):
-        env = make_env(base.env)
         with oracle_encoders() if args.oracle else contextlib.nullcontext():
-            learner = LearnerCore(cfg, base.obs_shape, action_dim)
-            actor = ActorCore(cfg, base.obs_shape, action_dim, env.unwrapped.action_scale_deg)
+            env, learner, actor = build_cores(base, cfg)
         learner.algo.update = Recorder(learner.algo, name, args.every)
         rng = np.random.default_rng(args.seed)
         run_in_process(env, learner, actor, args.episodes, rng, eval_every=args.episodes)
