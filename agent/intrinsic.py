@@ -125,8 +125,9 @@ class IntrinsicMotivation:
     def anneal(self, r_ext: np.ndarray, r_int: np.ndarray) -> np.ndarray:
         """Eq. 11: r = r_ext + r_int / (1 + D·t) for one episode; advances t.
 
-        t counts the transitions annealed before each one, or the episodes before this one when
-        cfg.decay_unit == "episode".
+        t counts the transitions annealed before each one ("transition"), the episodes before
+        this one ("episode"), or is Alg. 1's step t = 1..T of the transition in its episode
+        ("step": r_int is annealed within each episode, never across training).
         """
         r_ext = np.asarray(r_ext, dtype=np.float64)
         r_int = np.asarray(r_int, dtype=np.float64)
@@ -137,9 +138,11 @@ class IntrinsicMotivation:
         if self.cfg.decay_unit == "transition":
             t = self._t + np.arange(len(r_ext))
             self._t += len(r_ext)
-        else:
+        elif self.cfg.decay_unit == "episode":
             t = np.full(len(r_ext), self._t)
             self._t += 1
+        else:
+            t = np.arange(1, len(r_ext) + 1)
         return (r_ext + r_int / (1.0 + self.cfg.decay_D * t)).astype(np.float32)  # Eq. 11
 
     def state_dict(self) -> dict:

@@ -104,7 +104,7 @@ def test_predictors_are_deleted_with_their_nodes() -> None:
     assert im.num_nodes == 3
 
 
-@pytest.mark.parametrize("unit", ["transition", "episode"])
+@pytest.mark.parametrize("unit", ["transition", "episode", "step"])
 def test_annealing(unit: str) -> None:
     im = IntrinsicMotivation(
         IntrinsicConfig(decay_D=0.1, decay_unit=unit), ITMConfig(), phi_dim=2, action_dim=1, seed=0
@@ -115,9 +115,12 @@ def test_annealing(unit: str) -> None:
     if unit == "transition":  # t = 0, 1, 2 then 3, 4
         np.testing.assert_allclose(first, [2.0, 1 / 1.1, 1 / 1.2], rtol=1e-6)
         np.testing.assert_allclose(second, [1 / 1.3, 0.5 + 1 / 1.4], rtol=1e-6)
-    else:  # t = 0 for the first episode, 1 for the second
+    elif unit == "episode":  # t = 0 for the first episode, 1 for the second
         np.testing.assert_allclose(first, [2.0, 1.0, 1.0], rtol=1e-6)
         np.testing.assert_allclose(second, [1 / 1.1, 0.5 + 1 / 1.1], rtol=1e-6)
+    else:  # t = 1, 2, 3 then 1, 2 again: Alg. 1's step in the episode
+        np.testing.assert_allclose(first, [1 + 1 / 1.1, 1 / 1.2, 1 / 1.3], rtol=1e-6)
+        np.testing.assert_allclose(second, [1 / 1.1, 0.5 + 1 / 1.2], rtol=1e-6)
 
 
 def test_state_round_trip_gives_identical_future_rewards() -> None:
