@@ -37,6 +37,7 @@ from icac.agent.config import AgentConfig, CAEConfig
 from icac.agent.loop import run_in_process
 from icac.agent.networks import to_float_nchw
 from icac.services.config import RunConfig, build_config
+from icac.sim_workers.reach import target_mask
 
 
 class OracleEncoder(nn.Module):
@@ -50,8 +51,7 @@ class OracleEncoder(nn.Module):
         self.register_buffer("rows", torch.linspace(1.0, -1.0, h), persistent=False)
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
-        x = x.float()
-        red = ((x[:, 0] > 150 / 255) & (x[:, 1] < 80 / 255) & (x[:, 2] < 80 / 255)).float()
+        red = target_mask(x.float().permute(0, 2, 3, 1) * 255.0).float()
         count = red.sum((1, 2)).clamp(min=1.0)
         cx = (red * self.cols).sum((1, 2)) / count
         cy = (red * self.rows[:, None]).sum((1, 2)) / count

@@ -97,6 +97,13 @@ class Workspace:
                 return xy
 
 
+def target_mask(rgb: Any) -> Any:
+    """The target's red pixels (its geom is RGB 0.9 0.05 0.05) in RGB images on the 0–255
+    scale, [..., H, W, 3] → [..., H, W] bool; numpy arrays or torch tensors alike."""
+    r, g, b = rgb[..., 0], rgb[..., 1], rgb[..., 2]
+    return (r > 150) & (g < 80) & (b < 80)
+
+
 @cache
 def arm_workspace(
     arm: Arm,

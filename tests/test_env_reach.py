@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from icac.sim_workers.gl import mujoco
-from icac.sim_workers.reach import MAX_STEPS, ReachEnv, success_radius
+from icac.sim_workers.reach import MAX_STEPS, ReachEnv, success_radius, target_mask
 
 HALF_PI = math.pi / 2
 
@@ -141,14 +141,8 @@ def test_episode_truncates_after_ten_steps(env: ReachEnv) -> None:
         assert not terminated and truncated == (step == MAX_STEPS)
 
 
-def red_pixels(image: np.ndarray) -> np.ndarray:
-    """Mask of the target's red pixels in an RGB image."""
-    rgb = image.astype(int)
-    return (rgb[..., 0] > 150) & (rgb[..., 1] < 80) & (rgb[..., 2] < 80)
-
-
 def red_centroid(image: np.ndarray) -> np.ndarray:
-    rows, cols = np.nonzero(red_pixels(image))
+    rows, cols = np.nonzero(target_mask(image))
     assert len(rows) >= 4, "the red target must be visible"
     return np.array([cols.mean(), rows.mean()])
 
@@ -169,6 +163,6 @@ def test_red_pixel_centroid_follows_the_target(env: ReachEnv) -> None:
 def test_target_covers_enough_pixels_for_the_autoencoder_at_48x48() -> None:
     # a 2 cm target (2x2 pixels here) was never encoded by the CAE (docs/results.md)
     small = ReachEnv(image_size=(48, 48))
-    counts = [red_pixels(small.reset(seed=s)[0]).sum() for s in range(7)]
+    counts = [target_mask(small.reset(seed=s)[0]).sum() for s in range(7)]
     small.close()
     assert np.median(counts) >= 20, counts  # the arm above can hide part of it: the median
