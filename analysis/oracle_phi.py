@@ -29,14 +29,14 @@ import numpy as np
 import torch
 from cores import build_cores
 from torch import nn
-from variants import add_variant_argument, agent_variants
+from variants import add_run_arguments, add_variant_argument, agent_variants, reach_config
 
 from icac.agent import cacla, policy
 from icac.agent.actor_core import ActorCore
 from icac.agent.config import AgentConfig, CAEConfig
 from icac.agent.loop import run_in_process
 from icac.agent.networks import to_float_nchw
-from icac.services.config import RunConfig, build_config
+from icac.services.config import RunConfig
 from icac.sim_workers.reach import target_mask
 
 
@@ -124,9 +124,7 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--episodes", type=int, default=3000)
     p.add_argument("--every", type=int, default=250, help="episodes between progress lines")
     p.add_argument("--test-every", type=int, default=250)
-    p.add_argument("--reward", choices=["dense", "sparse"], default="sparse")
-    p.add_argument("--preset", choices=["paper", "quick", "tiny"], default="quick")
-    p.add_argument("--seed", type=int, default=0)
+    add_run_arguments(p, "cacla")
     add_variant_argument(p)
     return p
 
@@ -159,9 +157,7 @@ def run_variant(name: str, cfg: AgentConfig, base: RunConfig, args: argparse.Nam
 
 def main(argv: list[str] | None = None) -> int:
     args = parser().parse_args(argv)
-    base = build_config(
-        preset_name=args.preset, env="reach", reward=args.reward, algo="cacla", seed=args.seed
-    )
+    base = reach_config(args)
     for name, cfg in agent_variants(args, base):
         run_variant(name, cfg, base, args)
     return 0
