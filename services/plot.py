@@ -8,12 +8,15 @@ a band of ± one standard deviation over the seeds that reached that point (popu
 
 Table 2 (Sec. 3.2.1): learning speed = the mean extrinsic return per training episode over the
 whole run; final performance = the same over the last 100 training episodes (``episode`` lines);
-each printed as mean ± std over seeds.
+each printed as mean ± std over seeds, with a third row: the mean test-trial return from training
+episode ``--tests-from`` on. ``--episodes N`` cuts every run to its first N training episodes (and
+the test trials taken by then), so that runs of different lengths compare on equal terms.
 """
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import sys
 from collections import defaultdict
 from collections.abc import Sequence
@@ -77,6 +80,17 @@ def load_run(path: Path) -> Run:
     )
 
 
+def first_episodes(run: Run, episodes: int) -> Run:
+    """`run` cut to its first `episodes` training episodes and the test trials taken by then."""
+    keep = run.eval_episodes <= episodes
+    return dataclasses.replace(
+        run,
+        eval_episodes=run.eval_episodes[keep],
+        eval_returns=run.eval_returns[keep],
+        train_returns=run.train_returns[:episodes],
+    )
+
+
 def mean_curve(runs: Sequence[Run]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """x (training episodes), mean and std over the runs that have a test trial at x."""
     by_x: dict[int, list[float]] = defaultdict(list)
@@ -106,18 +120,34 @@ def group(runs: Sequence[Run]) -> dict[tuple[str, str], dict[str, list[Run]]]:
     return dict(groups)
 
 
-def table(groups: dict[tuple[str, str], dict[str, list[Run]]], last: int) -> str:
-    """Table 2 as text: per setting, a column per algorithm with mean ± std over seeds."""
+def tests_mean(run: Run, start: int) -> float | None:
+    """The mean test-trial return of `run` from training episode `start` on; None without one."""
+    returns = run.eval_returns[run.eval_episodes >= start]
+    return float(returns.mean()) if len(returns) else None
+
+
+def _cell(values: Sequence[float]) -> str:
+    return f"{np.mean(values):.2f} ± {np.std(values):.2f}" if len(values) else "—"
+
+
+def table(
+    groups: dict[tuple[str, str], dict[str, list[Run]]], last: int, tests_from: int = 0
+) -> str:
+    """Table 2 as text: per setting, a column per algorithm with mean ± std over seeds, and the
+    mean test return from episode `tests_from` on (over the runs with a test trial there)."""
     lines = []
     for (env, reward), algos in groups.items():
         stats = {a: np.array([learning_stats(r, last) for r in rs]) for a, rs in algos.items()}
         header = f"{env} {reward}".ljust(20) + "".join(f"{ALGOS[a][0]:>18}" for a in algos)
         lines += [header, "seeds".ljust(20) + "".join(f"{len(algos[a]):>18}" for a in algos)]
         for i, name in enumerate(("learning speed", f"final ({last} ep.)")):
-            cells = "".join(
-                f"{f'{s[:, i].mean():.2f} ± {s[:, i].std():.2f}':>18}" for s in stats.values()
-            )
-            lines.append(name.ljust(20) + cells)
+            lines.append(name.ljust(20) + "".join(f"{_cell(s[:, i]):>18}" for s in stats.values()))
+        tests = [
+            [m for r in rs if (m := tests_mean(r, tests_from)) is not None] for rs in algos.values()
+        ]
+        lines.append(
+            f"tests from {tests_from:,}".ljust(20) + "".join(f"{_cell(t):>18}" for t in tests)
+        )
         lines.append("")
     return "\n".join(lines)
 
@@ -163,17 +193,40 @@ def parser() -> argparse.ArgumentParser:
         metavar="N",
         help="training episodes of 'final performance' (default: %(default)s, as Table 2)",
     )
+    p.add_argument(
+        "--tests-from",
+        type=int,
+        default=0,
+        metavar="E",
+        help="the 'tests from' row: mean test-trial return from training episode E on "
+        "(default: %(default)s, every test trial)",
+    )
+    p.add_argument(
+        "--episodes",
+        type=int,
+        metavar="N",
+        help="use each run's first N training episodes and the test trials taken by then, "
+        "for runs of different lengths (default: all of each run)",
+    )
     return p
 
 
 def main(argv: list[str] | None = None) -> int:
     args = parser().parse_args(argv)
-    if args.last < 1 or args.dpi < 1:
-        print("icac-plot: --last and --dpi must be at least 1", file=sys.stderr)
+    if args.last < 1 or args.dpi < 1 or (args.episodes is not None and args.episodes < 1):
+        print("icac-plot: --last, --dpi and --episodes must be at least 1", file=sys.stderr)
         return 2
     try:
-        groups = group([load_run(d) for d in args.run_dirs])
-        text = table(groups, args.last)
+        runs = [load_run(d) for d in args.run_dirs]
+        if args.episodes is not None:
+            for run in runs:
+                if len(run.train_returns) < args.episodes:
+                    have = f"{len(run.train_returns):,} training episodes"
+                    print(f"icac-plot: note: {run.path} has {have}, fewer than --episodes "
+                          f"{args.episodes:,}", file=sys.stderr)  # fmt: skip
+            runs = [first_episodes(run, args.episodes) for run in runs]
+        groups = group(runs)
+        text = table(groups, args.last, args.tests_from)
     except ConfigError as err:
         print(f"icac-plot: {err}", file=sys.stderr)
         return 2

@@ -61,13 +61,14 @@ def test_cli_prints_table_2_and_writes_the_png(
 ) -> None:
     out = tmp_path / "fig" / "curves.png"
     assert main([*map(str, runs), "-o", str(out)]) == 0
-    text = capsys.readouterr().out
-    rows = {line[:20].strip(): line[20:].split() for line in text.splitlines() if line.strip()}
+    rows = _rows(capsys.readouterr().out)
     assert rows["dot dense"] == ["Deep", "CACLA", "Deep", "ICAC"]
     assert rows["seeds"] == ["2", "2"]
     # cacla: c = 1, 3; icac: c = 2, 4 → speed 2c/3, final c, as mean ± std over the two seeds.
     assert rows["learning speed"] == ["1.33", "±", "0.67", "2.00", "±", "0.67"]
     assert rows["final (100 ep.)"] == ["2.00", "±", "1.00", "3.00", "±", "1.00"]
+    # every test trial: cacla (0, 1, 1) and (1, 2, 2), icac (1, 2, 3) and (2, 3, 4)
+    assert rows["tests from 0"] == ["1.17", "±", "0.50", "2.50", "±", "0.50"]
 
     image = mpimg.imread(out)
     assert image.shape[:2] == (450, 600)  # one panel of 6.0 × 4.5 inches at 100 dpi
@@ -92,6 +93,24 @@ def test_one_panel_per_setting_and_shorter_final_window(
     assert mpimg.imread(out).shape[:2] == (450, 1200)
 
 
+def test_runs_cut_to_their_first_episodes_and_tests_from_a_later_episode(
+    runs: list[Path], tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    argv = [*map(str, runs), "-o", str(tmp_path / "cut.png"), "--episodes", "100"]
+    assert main([*argv, "--tests-from", "100"]) == 0
+    rows = _rows(capsys.readouterr().out)
+    # 50 episodes at 0 then 50 at c: speed = final (the last 100 of 100) = c / 2
+    assert rows["learning speed"] == ["1.00", "±", "0.50", "1.50", "±", "0.50"]
+    assert rows["final (100 ep.)"] == rows["learning speed"]
+    assert rows["tests from 100"] == ["1.50", "±", "0.50", "2.50", "±", "0.50"]  # the trial at 100
+    assert main([*argv, "--tests-from", "101"]) == 0  # the trial at 150 is cut
+    assert _rows(capsys.readouterr().out)["tests from 101"] == ["—", "—"]
+    assert main([*argv[:-1], "200"]) == 0
+    assert "has 150 training episodes, fewer than --episodes 200" in capsys.readouterr().err
+    assert main([*argv[:-1], "0"]) == 2
+    assert "--episodes must be at least 1" in capsys.readouterr().err
+
+
 def test_an_archived_run_with_gzipped_metrics_reads_the_same(runs: list[Path]) -> None:
     live = load_run(runs[0])
     metrics = runs[0] / "metrics.jsonl"
@@ -111,6 +130,11 @@ def test_bad_run_dirs_are_refused_with_a_reason(
     (run / "metrics.jsonl").unlink()
     assert main([str(run)]) == 2
     assert "no metrics.jsonl or metrics.jsonl.gz" in capsys.readouterr().err
+
+
+def _rows(text: str) -> dict[str, list[str]]:
+    """icac-plot's table: row label → its cells, split on whitespace."""
+    return {line[:20].strip(): line[20:].split() for line in text.splitlines() if line.strip()}
 
 
 def _hex(colour: str) -> tuple[int, int, int]:
