@@ -130,8 +130,8 @@ class IntrinsicConfig(_Strict):
     window_mu: PositiveInt = 10  # μ: predictions averaged in ⟨e⟩ (not given in the paper)
     lag_T: PositiveInt = 10  # T: lag between the two averages of Eq. 9 (not given in the paper)
     decay_D: PositiveFloat = 0.1
-    # what t of Eq. 11 counts: transitions or episodes so far, or Alg. 1's step t within the episode
-    decay_unit: Literal["transition", "episode", "step"] = "transition"
+    # t of Eq. 11: Alg. 1's step t within the episode, or the transitions or episodes so far
+    decay_unit: Literal["step", "transition", "episode"] = "step"
 
 
 class ExplorationConfig(_Strict):
