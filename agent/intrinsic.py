@@ -123,11 +123,11 @@ class IntrinsicMotivation:
         return rewards
 
     def anneal(self, r_ext: np.ndarray, r_int: np.ndarray) -> np.ndarray:
-        """Eq. 11: r = r_ext + r_int / (1 + D·t) for one episode; advances t.
+        """Eq. 11: r = r_ext + r_int / (1 + D·t) for one episode.
 
-        t counts the transitions annealed before each one ("transition"), the episodes before
-        this one ("episode"), or is Alg. 1's step t = 1..T of the transition in its episode
-        ("step": r_int is annealed within each episode, never across training).
+        t is Alg. 1's step t = 1..T of the transition in its episode ("step": r_int is annealed
+        within each episode, never across training), or counts the transitions annealed before
+        each one ("transition") or the episodes before this one ("episode"), and advances.
         """
         r_ext = np.asarray(r_ext, dtype=np.float64)
         r_int = np.asarray(r_int, dtype=np.float64)
