@@ -21,7 +21,8 @@ from icac.agent.networks import (
     MaybeCompiled,
     ValueHead,
     autocast,
-    cpu_state,
+    load_parts,
+    parts_state,
     place,
     resolve_device,
     soft_update,
@@ -32,6 +33,17 @@ from icac.agent.policy import PixelPolicy, cacla_policy
 
 if TYPE_CHECKING:
     from icac.agent.replay import Batch
+
+_PARTS = (  # what a checkpoint holds besides var_δ
+    "encoder",
+    "decoder",
+    "value",
+    "actor",
+    "target_encoder",
+    "target_value",
+    "critic_opt",
+    "actor_opt",
+)
 
 
 class CaclaLearner:
@@ -176,19 +188,13 @@ class CaclaLearner:
         return (recon.permute(0, 2, 3, 1) * 255.0).round().to(torch.uint8).cpu().numpy()
 
     def state_dict(self) -> dict[str, Any]:
-        """Networks, targets and optimiser states, as CPU tensors (loadable on any device)."""
-        names = ("encoder", "decoder", "value", "actor", "target_encoder", "target_value")
-        state = {n: getattr(self, n).state_dict() for n in names}
-        state["critic_opt"] = self.critic_opt.state_dict()
-        state["actor_opt"] = self.actor_opt.state_dict()
-        if self.td_var is not None:
-            state["td_var"] = self.td_var.detach().clone()
-        return cpu_state(state)
+        """Networks, targets, optimiser states and var_δ, as CPU tensors (loadable anywhere)."""
+        state = parts_state(self, _PARTS)
+        state["td_var"] = None if self.td_var is None else self.td_var.detach().cpu().clone()
+        return state
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
         """Restore what `state_dict` returned (on any device: tensors follow the parameters)."""
-        for name, value in state.items():
-            if name == "td_var":
-                self.td_var = value.to(self.device)
-            else:
-                getattr(self, name).load_state_dict(value)
+        load_parts(self, _PARTS, state)
+        td_var = state.get("td_var")  # older checkpoints omit a var_δ not yet set
+        self.td_var = None if td_var is None else td_var.to(self.device)

@@ -18,7 +18,8 @@ from icac.agent.ddpg_networks import DDPGActor, DDPGCritic
 from icac.agent.networks import (
     MaybeCompiled,
     autocast,
-    cpu_state,
+    load_parts,
+    parts_state,
     place,
     resolve_device,
     soft_update,
@@ -29,6 +30,8 @@ from icac.agent.policy import PixelPolicy
 
 if TYPE_CHECKING:
     from icac.agent.replay import Batch
+
+_PARTS = ("actor", "critic", "target_actor", "target_critic", "actor_opt", "critic_opt")
 
 
 class DDPGLearner:
@@ -120,10 +123,8 @@ class DDPGLearner:
 
     def state_dict(self) -> dict[str, Any]:
         """Networks, targets and optimiser states, as CPU tensors (loadable on any device)."""
-        names = ("actor", "critic", "target_actor", "target_critic", "actor_opt", "critic_opt")
-        return cpu_state({n: getattr(self, n).state_dict() for n in names})
+        return parts_state(self, _PARTS)
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
         """Restore what `state_dict` returned (on any device: tensors follow the parameters)."""
-        for name, value in state.items():
-            getattr(self, name).load_state_dict(value)
+        load_parts(self, _PARTS, state)

@@ -208,6 +208,18 @@ def cpu_state(value: Any) -> Any:
     return value
 
 
+def parts_state(owner: object, names: tuple[str, ...]) -> dict[str, Any]:
+    """{name: owner.<name>.state_dict()} on the CPU, for the modules and optimisers `names`."""
+    return cpu_state({n: getattr(owner, n).state_dict() for n in names})
+
+
+def load_parts(owner: object, names: tuple[str, ...], state: dict[str, Any]) -> None:
+    """Restore what `parts_state(owner, names)` returned; a part missing from `state` raises
+    KeyError naming it (tensors follow the parameters' device)."""
+    for n in names:
+        getattr(owner, n).load_state_dict(state[n])
+
+
 def soft_update(target: nn.Module, source: nn.Module, tau: float) -> None:
     """θ' ← τθ + (1 − τ)θ' for every parameter (Sec. 2.1.1, 2.2; Alg. 1 line 16)."""
     with torch.no_grad():

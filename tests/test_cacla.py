@@ -138,6 +138,20 @@ def test_cacla_var_weighs_each_positive_sample_by_delta_over_its_running_sd() ->
     assert torch.equal(plain.actor_weights(td), torch.ones(4)) and plain.td_var is None
 
 
+def test_state_dict_round_trips_every_part_and_rejects_a_missing_one() -> None:
+    torch.manual_seed(0)
+    learner, fresh = CaclaLearner(tiny_cfg(), OBS, A), CaclaLearner(tiny_cfg(), OBS, A)
+    with torch.no_grad():
+        learner.actor.net[0].weight.add_(1.0)
+    state = learner.state_dict()
+    assert state["td_var"] is None  # the plain rule never sets var_δ
+    fresh.load_state_dict(state)
+    assert same(params(fresh.actor), params(learner.actor)) and fresh.td_var is None
+    del state["critic_opt"]
+    with pytest.raises(KeyError, match="critic_opt"):
+        fresh.load_state_dict(state)
+
+
 def test_full_update_moves_nets_and_soft_updates_targets() -> None:
     torch.manual_seed(0)
     cfg = tiny_cfg()
