@@ -49,12 +49,18 @@ def rollout(
 
 def evaluate(
     env: gym.Env, actor: ActorCore, rng: np.random.Generator, episodes: int
-) -> dict[str, float]:
-    """Sec. 3.2.1 test trial: the policy mean (no exploration) on the env's held-out targets."""
+) -> dict[str, Any]:
+    """Sec. 3.2.1 test trial: the policy mean (no exploration) on the env's held-out targets.
+
+    The mean return and success rate, and the return per target in order ("returns", as the
+    distributed learner's eval lines hold them).
+    """
     runs = [rollout(env, actor, rng, False, {"eval_target": i}) for i in range(episodes)]
+    returns = [float(ep.rewards.sum()) for ep in runs]
     return {
-        "mean_return": float(np.mean([ep.rewards.sum() for ep in runs])),
+        "mean_return": float(np.mean(returns)),
         "success_rate": float(np.mean([ep.success for ep in runs])),
+        "returns": returns,
     }
 
 

@@ -4,8 +4,8 @@ The learner and actor cores of the distributed system driven by agent/loop.py on
 without Zenoh: for runs the 2 vCPUs here cannot afford as learner + workers. The config is built
 as icac-experiment builds it (preset, then --config overrides). OUT gets config.json (the
 resolved RunConfig) and metrics.jsonl: an "episode" line per training episode and an "eval"
-line per test trial (schedule.eval_every, 20 held-out targets), keyed by "episodes" as the
-learner's metrics are. The test trials are printed as they end.
+line per test trial (schedule.eval_every, 20 held-out targets; with the return per target),
+keyed by "episodes" as the learner's metrics are. The test trials are printed as they end.
 
     OMP_NUM_THREADS=1 .venv/bin/python analysis/in_process.py --algo ddpg --seed 0 \\
         --episodes 3000 --out runs/in-process/reach-sparse-ddpg-s0

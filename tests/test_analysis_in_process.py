@@ -25,6 +25,10 @@ def test_an_in_process_run_is_a_run_directory_icac_plot_reads(
     assert len(run.train_returns) == 7
     assert learning_stats(run)[0] == run.train_returns.mean()
     assert capsys.readouterr().out.count("test trial at") == 2
+    evals = [json.loads(line) for line in (out / "metrics.jsonl").read_text().splitlines()]
+    evals = [e for e in evals if e["kind"] == "eval"]
+    assert [len(e["returns"]) for e in evals] == [2, 2]  # per target, as the learner logs them
+    assert all(sum(e["returns"]) / 2 == e["mean_return"] for e in evals)
     # a second run into the same directory is refused, and the first run's files are kept
     before = (out / "metrics.jsonl").read_text()
     assert main([*argv, "--out", str(out)]) == 2
