@@ -1,0 +1,102 @@
+"""Which held-out targets a sparse-reach run's test trials hit: the success rate per target over
+the trials from episode --from to --to, with each target's place seen from the arm's base.
+
+A test trial's line holds the return per target ("returns", in the held-out order). Sparse reach
+pays +10 on success and 0 otherwise (Sec. 3.2.1), so a target was hit when its return is > 0;
+dense returns do not say it, and dense runs are refused. Prints a markdown table: one row per
+target (x, y, distance and angle from the base), one column per run and their mean.
+
+    .venv/bin/python analysis/target_success.py --from 2000 --to 4000 RUN_DIR...
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from icac.services.config import ConfigError, load_run_config
+from icac.services.metrics import read_metrics
+from icac.services.plot import METRICS_FILES
+from icac.sim_workers.make import make_env
+
+
+def target_hits(run_dir: Path, start: int, stop: int) -> np.ndarray:
+    """[trials, targets] bool: which targets each test trial in [start, stop] episodes hit."""
+    cfg = load_run_config(run_dir)
+    if (cfg.env.name, cfg.env.reward) != ("reach", "sparse"):
+        raise ConfigError(
+            f"{run_dir} is {cfg.env.name} {cfg.env.reward}: only sparse reach returns say "
+            "whether a target was hit"
+        )
+    path = next((m for m in map(run_dir.joinpath, METRICS_FILES) if m.exists()), None)
+    if path is None:
+        raise ConfigError(f"{run_dir} has no {' or '.join(METRICS_FILES)}")
+    trials = {}
+    for rec in read_metrics(path):
+        if rec.get("kind") == "eval" and start <= rec.get("episodes", -1) <= stop:
+            if not isinstance(rec.get("returns"), list):
+                raise ConfigError(
+                    f"{path}: the test trial at {rec['episodes']} episodes has no per-target "
+                    "returns (runs from before 17 December 2026 in process did not log them)"
+                )
+            trials[rec["episodes"]] = rec["returns"]
+    if not trials:
+        raise ConfigError(f"{path} has no test trial from {start} to {stop} episodes")
+    if len({len(r) for r in trials.values()}) != 1:
+        raise ConfigError(f"{path}: the test trials cover different numbers of targets")
+    return np.array([trials[k] for k in sorted(trials)], dtype=np.float64) > 0.0
+
+
+def target_table(runs: dict[str, np.ndarray], positions: np.ndarray, base: np.ndarray) -> str:
+    """Markdown: per target its place from `base` and each run's success rate, then the mean."""
+    head = ["target", "x, y (cm)", "distance (cm)", "angle (°)", *runs, "mean"]
+    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    rates = np.array([hits.mean(0) for hits in runs.values()])  # [runs, targets]
+    for i, rate in enumerate(rates.T):
+        dx, dy = (positions[i] - base) * 100.0
+        cells = [str(i), f"{dx:.1f}, {dy:.1f}", f"{np.hypot(dx, dy):.1f}"]
+        cells += [f"{np.degrees(np.arctan2(dy, dx)):.0f}", *(f"{r:.2f}" for r in rate)]
+        lines.append("| " + " | ".join([*cells, f"{rate.mean():.2f}"]) + " |")
+    return "\n".join(lines)
+
+
+def labelled(dirs: list[Path]) -> list[tuple[str, Path]]:
+    """Each run dir's name, or parent/name for all when two names are the same."""
+    names = [d.name for d in dirs]
+    if len(set(names)) < len(names):
+        names = [f"{d.parent.name}/{d.name}" for d in dirs]
+    if len(set(names)) < len(names):
+        raise ConfigError("a run directory is named twice")
+    return list(zip(names, dirs, strict=True))
+
+
+def parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="target_success", description=__doc__.split("\n\n")[0])
+    p.add_argument("runs", nargs="+", type=Path, metavar="RUN_DIR")
+    p.add_argument("--from", dest="start", type=int, default=0, help="first trial's episodes")
+    p.add_argument("--to", dest="stop", type=int, default=10**9, help="last trial's episodes")
+    return p
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = parser().parse_args(argv)
+    try:
+        runs = {label: target_hits(d, args.start, args.stop) for label, d in labelled(args.runs)}
+        if len({h.shape[1] for h in runs.values()}) != 1:
+            raise ConfigError("the runs' test trials cover different numbers of targets")
+        env = make_env(load_run_config(args.runs[0]).env).unwrapped
+    except ConfigError as err:
+        print(f"target_success: {err}", file=sys.stderr)
+        return 2
+    count = next(iter(runs.values())).shape[1]
+    print(target_table(runs, env.eval_targets.positions[:count], env.workspace.base_xy))
+    print("\ntest trials per run: " + ", ".join(f"{k} {len(h)}" for k, h in runs.items()))
+    env.close()
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
