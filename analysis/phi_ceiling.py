@@ -33,7 +33,7 @@ from icac.agent.loop import run_in_process
 from icac.agent.networks import Actor
 from icac.services.config import EnvConfig, RunConfig
 from icac.sim_workers.make import make_env
-from icac.sim_workers.reach import JOINT_LIMITS, ReachEnv
+from icac.sim_workers.reach import JOINT_LIMIT, ReachEnv
 
 FIT_STEPS = 2000
 FIT_RATE = 1e-2
@@ -73,7 +73,7 @@ class TargetFrames:
         rel = target - self.env.workspace.base_xy
         q2, q3, _ = self.env.arm.plane_ik(np.asarray(np.hypot(*rel)))
         q = np.array([np.arctan2(rel[1], rel[0]), float(q2), float(q3)])
-        return np.clip(q / JOINT_LIMITS, -1.0, 1.0).astype(np.float32)
+        return np.clip(q / JOINT_LIMIT, -1.0, 1.0).astype(np.float32)
 
     def success(self, actions: np.ndarray, which: Literal["test", "fit", "fresh"]) -> float:
         """Fraction of one-step successes of `actions` [i] from reset frame i of `which` set."""

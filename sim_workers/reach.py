@@ -2,12 +2,12 @@
 
 A 3-DoF yaw–pitch–pitch arm with a gripper (assets/reach.xml) and a red cylinder target on the
 table, seen by a camera vertically above. An action a ∈ [-1, 1]^3 sets the joint position
-targets q = a·(π/2, 40°, π/2) (yaw and elbow in [-π/2, π/2], the shoulder in ±40°); the servos
-then run for a fixed 0.3 s of simulated time, after which the arm has settled. The elbow bends
-one way only and the shoulder cannot point the upper arm steeply down, so every pose that
-reaches a target turns the base towards it: one arm configuration per target. The reward is
-Sec. 3.2.1's: +10 when the gripper centre is within the success radius of the target centre
-(ends the episode), else -distance (dense) or 0 (sparse); at most 10 steps.
+targets q = a·π/2 (each joint in [-π/2, π/2]); the servos then run for a fixed 0.3 s of
+simulated time, after which the arm has settled. The elbow bends one way only, so each target
+in the workspace has one arm configuration that reaches it exactly (near the sides a folded
+pose also hits the success disc: docs/environments.md). The reward is Sec. 3.2.1's: +10 when
+the gripper centre is within the success radius of the target centre (ends the episode), else
+-distance (dense) or 0 (sparse); at most 10 steps.
 """
 
 from __future__ import annotations
@@ -29,13 +29,7 @@ PHYSICS_STEPS = 60  # 60 × 5 ms = 0.3 s per env step: the servos settle within 
 TARGET_AREA_FRACTION = 0.09  # the success disc is 9 % of the reachable area (Sec. 3.2.1)
 SUCCESS_REWARD = 10.0
 EVAL_MARGIN = 0.01  # training targets keep 1 cm from every held-out target
-YAW_LIMIT = math.pi / 2  # joint 1: the half turn in front of the base
-# joint 2: ±40° about horizontal. Reaching the table takes −28° to 0°; at ±90° an upper arm
-# pointing steeply down folded the forearm back past the base, a second pose with the base
-# turned the other way that hit the targets near the sides (docs/environments.md)
-SHOULDER_LIMIT = math.radians(40.0)
-ELBOW_LIMIT = math.pi / 2  # joint 3: straight (−π/2) to folded back (+π/2)
-JOINT_LIMITS = np.array([YAW_LIMIT, SHOULDER_LIMIT, ELBOW_LIMIT])  # q = a·JOINT_LIMITS (rad)
+JOINT_LIMIT = math.pi / 2
 ELBOW_ZERO = math.pi / 2  # at q3 = 0 the forearm hangs 90° down from the horizontal upper arm
 
 
@@ -49,7 +43,7 @@ class Arm:
 
     def plane_ik(self, rho: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(q2, q3, ok) putting the gripper centre at distance ``rho`` from the yaw axis and at
-        the target centre's height; ok where the joints are within their limits. The elbow's
+        the target centre's height; ok where the joints are within [-π/2, π/2]. The elbow's
         bend q3 + π/2 lies in [0, π], so the solution is unique (no elbow-down twin)."""
         z = -self.drop
         cos_bend = (rho**2 + z**2 - self.upper**2 - self.fore**2) / (2 * self.upper * self.fore)
@@ -57,14 +51,14 @@ class Arm:
         offset = np.arctan2(self.fore * np.sin(bend), self.upper + self.fore * np.cos(bend))
         q2 = np.arctan2(z, rho) + offset
         q3 = bend - ELBOW_ZERO
-        ok = (np.abs(cos_bend) <= 1.0) & (np.abs(q2) <= SHOULDER_LIMIT)
+        ok = (np.abs(cos_bend) <= 1.0) & (np.abs(q2) <= JOINT_LIMIT)
         return q2, q3, ok
 
     def inverse_kinematics(self, xy: np.ndarray) -> np.ndarray | None:
         """Joint angles reaching the target centre at ``xy`` (relative to the base), or None."""
         q1 = math.atan2(xy[1], xy[0])
         q2, q3, ok = self.plane_ik(np.asarray(math.hypot(xy[0], xy[1])))
-        if abs(q1) > YAW_LIMIT or not ok:
+        if abs(q1) > JOINT_LIMIT or not ok:
             return None
         return np.array([q1, float(q2), float(q3)])
 
@@ -127,7 +121,7 @@ def arm_workspace(
     radii = (np.arange(n_radius) + 0.5) * radius_step
     reachable = arm.plane_ik(radii)[2] & (radii >= clearance)
     angles = (np.arange(round(2 * math.pi / angle_step)) + 0.5) * angle_step - math.pi
-    in_front = np.abs(angles) <= YAW_LIMIT
+    in_front = np.abs(angles) <= JOINT_LIMIT
     return Workspace(np.outer(reachable, in_front), radius_step, angle_step, np.asarray(base_xy))
 
 
@@ -169,7 +163,7 @@ class ReachEnv(TableTaskEnv):
             sample_target=self.sample_target,
             eval_margin=EVAL_MARGIN,
             num_eval_targets=num_eval_targets,
-            action_scale_deg=np.degrees(JOINT_LIMITS),
+            action_scale_deg=np.full(3, math.degrees(JOINT_LIMIT)),
             camera="top",
             image_size=image_size,
             render_size=render_size,
@@ -189,7 +183,7 @@ class ReachEnv(TableTaskEnv):
 
     def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
         action = np.clip(np.asarray(action, dtype=np.float64), -1.0, 1.0)
-        self.data.ctrl[:] = action * JOINT_LIMITS  # joint position targets
+        self.data.ctrl[:] = action * JOINT_LIMIT  # joint position targets q = a·π/2
         mujoco.mj_step(self.model, self.data, nstep=PHYSICS_STEPS)
         self._steps += 1
         distance = self._distance()

@@ -44,7 +44,7 @@ def test_default_image_sizes_and_action_scales() -> None:
     assert reach.observation_space.shape == (84, 84, 3)
     assert grasp.observation_space.shape == (32, 64, 3)
     assert reach.action_space.shape == (3,) and grasp.action_space.shape == (2,)
-    np.testing.assert_allclose(reach.action_scale_deg, [90, 40, 90])
+    np.testing.assert_allclose(reach.action_scale_deg, [90, 90, 90])
     np.testing.assert_allclose(grasp.action_scale_deg, [100, 160])
     reach.close()
     grasp.close()

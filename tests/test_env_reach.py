@@ -9,19 +9,14 @@ import numpy as np
 import pytest
 
 from icac.sim_workers.gl import mujoco
-from icac.sim_workers.reach import (
-    JOINT_LIMITS,
-    MAX_STEPS,
-    SHOULDER_LIMIT,
-    ReachEnv,
-    success_radius,
-    target_mask,
-)
+from icac.sim_workers.reach import MAX_STEPS, ReachEnv, success_radius, target_mask
+
+HALF_PI = math.pi / 2
 
 
 def action_for(env: ReachEnv, xy: np.ndarray) -> np.ndarray:
     """The action whose joint targets put the gripper centre on a target at ``xy``."""
-    return env.arm.inverse_kinematics(np.asarray(xy) - env.workspace.base_xy) / JOINT_LIMITS
+    return env.arm.inverse_kinematics(np.asarray(xy) - env.workspace.base_xy) / HALF_PI
 
 
 def action_far_from(env: ReachEnv, target: np.ndarray) -> np.ndarray:
@@ -58,14 +53,8 @@ def env() -> ReachEnv:
 def test_reachable_area_matches_forward_kinematics_on_a_joint_lattice(env: ReachEnv) -> None:
     # joint 1 at 0: the tips of a (q2, q3) lattice in the arm's plane; those at the target
     # centre's height span the reachable radii, swept over joint 1's half turn
-    q2, q3 = (
-        g.ravel()
-        for g in np.meshgrid(
-            np.linspace(-SHOULDER_LIMIT, SHOULDER_LIMIT, 301),
-            np.linspace(-JOINT_LIMITS[2], JOINT_LIMITS[2], 301),
-            indexing="ij",
-        )
-    )
+    q = np.linspace(-HALF_PI, HALF_PI, 301)
+    q2, q3 = (g.ravel() for g in np.meshgrid(q, q, indexing="ij"))
     tips = gripper_positions(env, np.stack([np.zeros_like(q2), q2, q3], axis=1))
     level = tips[np.abs(tips[:, 2] - env.model.body("target").pos[2]) < 2e-3]
     radii = level[level[:, 0] > 0, 0]
@@ -77,44 +66,45 @@ def test_reachable_area_matches_forward_kinematics_on_a_joint_lattice(env: Reach
 
 
 def test_a_target_has_one_arm_configuration(env: ReachEnv) -> None:
-    # every configuration of a joint-box lattice that brings the gripper within 2 cm of a
-    # held-out target lies near the inverse kinematics' solution (the planar arm had a continuum)
-    joints = np.stack(
-        [g.ravel() for g in np.meshgrid(*(np.linspace(-lim, lim, 61) for lim in JOINT_LIMITS))],
-        axis=1,
-    )
+    # every joint configuration of a lattice that brings the gripper within 2 cm of a target
+    # lies near the inverse kinematics' solution: no second arm pose (the planar arm had a
+    # continuum); targets near the sides (x < 0.1) are left out (docs/environments.md)
+    q = np.linspace(-HALF_PI, HALF_PI, 61)
+    joints = np.stack([g.ravel() for g in np.meshgrid(q, q, q, indexing="ij")], axis=1)
     tips = gripper_positions(env, joints)
-    height, checked = env.model.body("target").pos[2], 0
+    checked = 0
     for target in env.eval_targets.positions:
-        solution = env.arm.inverse_kinematics(target - env.workspace.base_xy)
-        if solution is None:  # held-out target 10: 0.04 mm past full stretch, in a reachable cell
+        if target[0] < 0.1:
             continue
-        close = joints[np.linalg.norm(tips - np.array([*target, height]), axis=1) < 0.02]
+        centre = np.array([*target, env.model.body("target").pos[2]])
+        close = joints[np.linalg.norm(tips - centre, axis=1) < 0.02]
+        solution = action_for(env, target) * HALF_PI
         assert len(close) > 0
         assert np.max(np.abs(close - solution)) < math.radians(30), target
         checked += 1
-    assert checked == len(env.eval_targets) - 1
+    assert checked >= 10
 
 
-def test_every_pose_that_succeeds_turns_the_base_towards_the_target(env: ReachEnv) -> None:
-    # With the shoulder at ±90° an upper arm pointing steeply down folded the forearm back past
-    # the base: near the sides a pose with the base turned ~160° away also hit the success
-    # disc, which no Gaussian policy around one mean learns (docs/environments.md). With ±40°
-    # every hitting pose of a fine lattice is within 50° of yaw of the target's direction.
-    lattice = (np.linspace(-1, 1, 41)[:, None] * JOINT_LIMITS).T
-    joints = np.stack([g.ravel() for g in np.meshgrid(*lattice)], axis=1)
+def test_five_side_targets_have_a_second_pose_that_hits_them(env: ReachEnv) -> None:
+    # the folded pose (upper arm steeply down, forearm back past the base, the base turned far
+    # from the target) hits the success disc of held-out targets 0, 9, 12, 17 and 18 only
+    # (docs/environments.md); the other fifteen have one mode
+    lattice = np.linspace(-HALF_PI, HALF_PI, 41)
+    joints = np.stack([g.ravel() for g in np.meshgrid(lattice, lattice, lattice)], axis=1)
     tips = gripper_positions(env, joints)
     height = env.model.body("target").pos[2]
-    for target in env.eval_targets.positions:
+    two_modes = []
+    for i, target in enumerate(env.eval_targets.positions):
         hits = joints[
             np.linalg.norm(tips - np.array([*target, height]), axis=1) < env.success_radius
         ]
         heading = math.atan2(*(target - env.workspace.base_xy)[::-1])
+        away = hits[np.abs(hits[:, 0] - heading) > math.radians(120)]
         assert len(hits) > 0
-        assert np.max(np.abs(hits[:, 0] - heading)) < math.radians(50), target
-    folded = gripper_positions(env, np.array([[0.0, -math.radians(80), 0.0]]))[0]
-    assert folded[0] < -0.15 and abs(folded[2] - height) < 0.05  # on the table behind the base
-    assert math.radians(80) > SHOULDER_LIMIT  # a pose the shoulder no longer takes
+        if len(away):
+            two_modes.append(i)
+            assert np.all(away[:, 1] <= -math.radians(40))  # the upper arm points steeply down
+    assert two_modes == [0, 9, 12, 17, 18]
 
 
 def test_success_disc_is_nine_percent_of_the_reachable_area(env: ReachEnv) -> None:
@@ -153,9 +143,7 @@ def test_reaching_elsewhere_fails_with_minus_distance_or_zero() -> None:
 def test_distance_is_measured_to_the_target_centre_in_three_dimensions(env: ReachEnv) -> None:
     _, info = env.reset(seed=2)
     above = replace(env.arm, drop=env.arm.drop - 0.1)  # the same arm, aiming 10 cm higher
-    _, reward, terminated, _, info = env.step(
-        above.inverse_kinematics(info["target"]) / JOINT_LIMITS
-    )
+    _, reward, terminated, _, info = env.step(above.inverse_kinematics(info["target"]) / HALF_PI)
     assert info["distance"] == pytest.approx(0.1, abs=1e-3)
     assert not terminated and reward == pytest.approx(-0.1, abs=1e-3)
 
@@ -164,7 +152,7 @@ def test_actions_map_to_joint_targets_and_the_arm_settles(env: ReachEnv) -> None
     env.reset(seed=0)
     for action in ([1, -1, 1], [-1, 1, -1], [0.3, -0.2, 0.9]):
         _, _, _, _, info = env.step(np.array(action, dtype=np.float32))
-        np.testing.assert_allclose(info["joint_pos"], np.array(action) * JOINT_LIMITS, atol=1e-3)
+        np.testing.assert_allclose(info["joint_pos"], np.array(action) * HALF_PI, atol=1e-3)
 
 
 def test_episode_truncates_after_ten_steps(env: ReachEnv) -> None:

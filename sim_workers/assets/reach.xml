@@ -6,13 +6,13 @@
   faces +x. Units: metres, kilograms, radians.
 
   The arm is a yaw-pitch-pitch chain (docs/environments.md): joint 1 turns about the vertical
-  axis on top of a 0.25 m base column, joint 2 (shoulder) and joint 3 (elbow) pitch. Joints 1
-  and 3 move in [-pi/2, pi/2], joint 2 in [-40, 40] degrees, about a zero pose: at q = 0 the upper
-  arm is horizontal and the forearm hangs straight down, the gripper centre at the target
-  centre's height, 0.22 m in front of the base. The elbow bends from straight (q3 = -pi/2) to
-  folded back (q3 = +pi/2), always one way, and the shoulder cannot point the upper arm steeply
-  down (which folded the forearm back past the base), so a point of the workspace has one arm
-  configuration (docs/environments.md).
+  axis on top of a 0.25 m base column, joint 2 (shoulder) and joint 3 (elbow) pitch. Each joint
+  moves in [-pi/2, pi/2] about a zero pose: at q = 0 the upper arm is horizontal and the forearm
+  hangs straight down, the gripper centre at the target centre's height, 0.22 m in front of the
+  base. The shoulder spans straight down to straight up; the elbow bends from straight
+  (q3 = -pi/2) to folded back (q3 = +pi/2), always one way, so a point of the workspace has one
+  arm configuration (near the sides a second one, folded back from a downward upper arm, also
+  hits the success disc of five of the held-out targets: docs/environments.md).
   Upper arm 0.22 m (shoulder to elbow), forearm 0.23 m (elbow to the gripper centre).
   Each joint is driven by a position servo (kp 200 N m/rad, kv 4 N m s/rad, torque limit
   10 N m); gravity is off (a real arm's controller compensates it). An env step runs 60 physics
@@ -59,7 +59,7 @@
       <geom type="sphere" size="0.025" rgba="0.3 0.3 0.35 1"/>
       <!-- upper arm: horizontal at q2 = 0, positive q2 lifts it -->
       <body name="link2">
-        <joint name="joint2" axis="0 -1 0" range="-0.6981317 0.6981317"/>
+        <joint name="joint2" axis="0 -1 0"/>
         <geom class="link" fromto="0 0 0 0.22 0 0"/>
         <!-- forearm: bent 90 degrees down from the upper arm at q3 = 0, positive q3 folds it back -->
         <body name="link3" pos="0.22 0 0" axisangle="0 1 0 1.5707963">
@@ -86,7 +86,7 @@
 
   <actuator>
     <position name="joint1" joint="joint1"/>
-    <position name="joint2" joint="joint2" ctrlrange="-0.6981317 0.6981317"/>
+    <position name="joint2" joint="joint2"/>
     <position name="joint3" joint="joint3"/>
   </actuator>
 </mujoco>
