@@ -19,7 +19,7 @@ import numpy as np
 
 from icac.services.config import ConfigError, load_run_config
 from icac.services.metrics import read_metrics
-from icac.services.plot import METRICS_FILES
+from icac.services.plot import metrics_file
 from icac.sim_workers.make import make_env
 
 
@@ -31,9 +31,7 @@ def target_hits(run_dir: Path, start: int, stop: int) -> np.ndarray:
             f"{run_dir} is {cfg.env.name} {cfg.env.reward}: only sparse reach returns say "
             "whether a target was hit"
         )
-    path = next((m for m in map(run_dir.joinpath, METRICS_FILES) if m.exists()), None)
-    if path is None:
-        raise ConfigError(f"{run_dir} has no {' or '.join(METRICS_FILES)}")
+    path = metrics_file(run_dir)
     trials = {}
     for rec in read_metrics(path):
         if rec.get("kind") == "eval" and start <= rec.get("episodes", -1) <= stop:

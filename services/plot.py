@@ -51,13 +51,19 @@ class Run:
     train_returns: np.ndarray  # extrinsic return of each training episode, in order
 
 
+def metrics_file(run_dir: Path) -> Path:
+    """RUN_DIR's metrics.jsonl, or its archived metrics.jsonl.gz; ConfigError if neither."""
+    found = next((m for m in map(Path(run_dir).joinpath, METRICS_FILES) if m.exists()), None)
+    if found is None:
+        raise ConfigError(f"{run_dir} has no {' or '.join(METRICS_FILES)}")
+    return found
+
+
 def load_run(path: Path) -> Run:
     """Read RUN_DIR/config.json and RUN_DIR/metrics.jsonl; raises ConfigError with the reason."""
     path = Path(path)
     cfg = load_run_config(path)
-    metrics = next((m for m in map(path.joinpath, METRICS_FILES) if m.exists()), None)
-    if metrics is None:
-        raise ConfigError(f"{path} has no {' or '.join(METRICS_FILES)}")
+    metrics = metrics_file(path)
     evals: dict[int, float] = {}
     train: dict[int, float] = {}
     for rec in read_metrics(metrics):  # keyed by episode count: a repeated line counts once

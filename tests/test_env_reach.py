@@ -43,6 +43,12 @@ def gripper_positions(env: ReachEnv, joints: np.ndarray) -> np.ndarray:
     return tips
 
 
+def joint_lattice(n: int) -> np.ndarray:
+    """[n³, 3]: every joint in [-π/2, π/2] at n evenly spaced angles, all combinations."""
+    q = np.linspace(-HALF_PI, HALF_PI, n)
+    return np.stack([g.ravel() for g in np.meshgrid(q, q, q, indexing="ij")], axis=1)
+
+
 @pytest.fixture(scope="module")
 def env() -> ReachEnv:
     made = ReachEnv()
@@ -69,8 +75,7 @@ def test_a_target_has_one_arm_configuration(env: ReachEnv) -> None:
     # every joint configuration of a lattice that brings the gripper within 2 cm of a target
     # lies near the inverse kinematics' solution: no second arm pose (the planar arm had a
     # continuum); targets near the sides (x < 0.1) are left out (docs/environments.md)
-    q = np.linspace(-HALF_PI, HALF_PI, 61)
-    joints = np.stack([g.ravel() for g in np.meshgrid(q, q, q, indexing="ij")], axis=1)
+    joints = joint_lattice(61)
     tips = gripper_positions(env, joints)
     checked = 0
     for target in env.eval_targets.positions:
@@ -89,8 +94,7 @@ def test_five_side_targets_have_a_second_pose_that_hits_them(env: ReachEnv) -> N
     # the folded pose (upper arm steeply down, forearm back past the base, the base turned far
     # from the target) hits the success disc of held-out targets 0, 9, 12, 17 and 18 only
     # (docs/environments.md); the other fifteen have one mode
-    lattice = np.linspace(-HALF_PI, HALF_PI, 41)
-    joints = np.stack([g.ravel() for g in np.meshgrid(lattice, lattice, lattice)], axis=1)
+    joints = joint_lattice(41)
     tips = gripper_positions(env, joints)
     height = env.model.body("target").pos[2]
     two_modes = []
