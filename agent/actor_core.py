@@ -6,7 +6,7 @@ import numpy as np
 import torch
 
 from icac.agent.config import AgentConfig
-from icac.agent.exploration import gaussian_action, sigma_in_action_units
+from icac.agent.exploration import annealed_sigma_deg, gaussian_action, sigma_in_action_units
 from icac.agent.policy import (
     PolicySnapshot,
     build_policy,
@@ -30,10 +30,18 @@ class ActorCore:
         self.policy = build_policy(cfg, self.obs_shape, action_dim).eval().requires_grad_(False)
         self.fingerprint = fingerprint(cfg, self.obs_shape, action_dim)
         self.shapes = tensor_shapes(cfg, self.obs_shape, action_dim)
-        self.sigma = sigma_in_action_units(cfg.exploration.sigma_deg, action_scale_deg)
-        if self.sigma.shape != (action_dim,):
-            raise ValueError(f"action_scale_deg needs {action_dim} entries, got {self.sigma.shape}")
+        self.exploration = cfg.exploration
+        self.per_degree = sigma_in_action_units(1.0, action_scale_deg)  # σ of 1° per dimension
+        if self.per_degree.shape != (action_dim,):
+            raise ValueError(
+                f"action_scale_deg needs {action_dim} entries, got {self.per_degree.shape}"
+            )
         self.version = -1  # nothing loaded yet: the freshly initialised policy
+
+    @property
+    def sigma(self) -> np.ndarray:
+        """σ per action dimension for the loaded policy (annealed by its version, if asked)."""
+        return self.per_degree * annealed_sigma_deg(self.exploration, self.version)
 
     def load(self, snapshot: PolicySnapshot) -> bool:
         """Apply a newer snapshot; False (and no change) for one not newer than the current.

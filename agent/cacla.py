@@ -57,7 +57,8 @@ class CaclaLearner:
         self.decoder = place(Decoder(cfg.cae, obs_shape), self.device, cl)  # ω̃
         self.value = place(ValueHead(cfg.cae.phi_dim, cfg.heads.critic_hidden), self.device)  # θV
         self.actor = place(  # θAC
-            Actor(cfg.cae.phi_dim, cfg.heads.actor_hidden, action_dim), self.device
+            Actor(cfg.cae.phi_dim, cfg.heads.actor_hidden, action_dim, cfg.heads.actor_output_init),
+            self.device,
         )
         self.target_encoder = copy.deepcopy(self.encoder).requires_grad_(False)  # ω'
         self.target_value = copy.deepcopy(self.value).requires_grad_(False)  # θV'

@@ -49,6 +49,11 @@ class HeadsConfig(_Strict):
 
     critic_hidden: PositiveInt = 20
     actor_hidden: PositiveInt = 20
+    # The actor's output layer at the start: None keeps PyTorch's default init, whose random
+    # bias turns every image's first action the same way (up to 30° off q = 0 here); a bound b
+    # draws its weights and bias uniform in ±b, so the first actions are ≈ q = 0 (as DDPG's
+    # final_init). The paper is silent (docs/results.md, "The tenth look")
+    actor_output_init: PositiveFloat | None = None
 
 
 class OptimConfig(_Strict):
@@ -135,9 +140,15 @@ class IntrinsicConfig(_Strict):
 
 
 class ExplorationConfig(_Strict):
-    """Gaussian exploration around the actor output, σ in joint units (Sec. 3.1)."""
+    """Gaussian exploration around the actor output, σ in joint degrees (Sec. 3.1).
+
+    σ is sigma_deg throughout (the paper), or, with sigma_start_deg set, goes linearly from
+    sigma_start_deg to sigma_deg over the policy's first sigma_anneal_updates learner updates.
+    """
 
     sigma_deg: PositiveFloat = 20.0
+    sigma_start_deg: PositiveFloat | None = None
+    sigma_anneal_updates: PositiveInt = 1000
 
 
 class DDPGConfig(_Strict):

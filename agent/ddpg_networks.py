@@ -13,6 +13,14 @@ from torch import nn
 from icac.agent.config import DDPGConfig
 
 
+def uniform_linear(in_features: int, out_features: int, bound: float) -> nn.Linear:
+    """Linear layer, weights and biases uniform in ±bound (Lillicrap et al.: 3e-4 for pixels)."""
+    layer = nn.Linear(in_features, out_features)
+    nn.init.uniform_(layer.weight, -bound, bound)
+    nn.init.uniform_(layer.bias, -bound, bound)
+    return layer
+
+
 class ConvTower(nn.Module):
     """Valid-padded ReLU convs → flatten; `out_features` is the flattened size."""
 
@@ -34,14 +42,6 @@ class ConvTower(nn.Module):
         return self.convs(x).flatten(1)
 
 
-def _final_layer(in_features: int, out_features: int, bound: float) -> nn.Linear:
-    """Linear layer, weights and biases uniform in ±bound (Lillicrap et al.: 3e-4 for pixels)."""
-    layer = nn.Linear(in_features, out_features)
-    nn.init.uniform_(layer.weight, -bound, bound)
-    nn.init.uniform_(layer.bias, -bound, bound)
-    return layer
-
-
 class DDPGActor(nn.Module):
     """μ(s | θμ): tower → FC → FC → |A| tanh."""
 
@@ -50,7 +50,7 @@ class DDPGActor(nn.Module):
         self.tower = ConvTower(ddpg, obs_shape)
         self.fc1 = nn.Linear(self.tower.out_features, ddpg.fc_hidden)
         self.fc2 = nn.Linear(ddpg.fc_hidden, ddpg.fc_hidden)
-        self.out = _final_layer(ddpg.fc_hidden, action_dim, ddpg.final_init)
+        self.out = uniform_linear(ddpg.fc_hidden, action_dim, ddpg.final_init)
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         """Float NCHW → actions [N, |A|] in [−1, 1]."""
@@ -66,7 +66,7 @@ class DDPGCritic(nn.Module):
         self.tower = ConvTower(ddpg, obs_shape)
         self.fc1 = nn.Linear(self.tower.out_features, ddpg.fc_hidden)
         self.fc2 = nn.Linear(ddpg.fc_hidden + action_dim, ddpg.fc_hidden)
-        self.out = _final_layer(ddpg.fc_hidden, 1, ddpg.final_init)
+        self.out = uniform_linear(ddpg.fc_hidden, 1, ddpg.final_init)
 
     def forward(self, x: torch.Tensor, action: torch.Tensor) -> torch.Tensor:
         """Float NCHW, actions [N, |A|] → Q [N]."""

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from icac.agent.config import ExplorationConfig
+
 
 def sigma_in_action_units(sigma_deg: float, action_scale_deg: np.ndarray) -> np.ndarray:
     """σ in degrees → σ per action dimension; `action_scale_deg[i]` is the degrees of one unit."""
@@ -11,6 +13,15 @@ def sigma_in_action_units(sigma_deg: float, action_scale_deg: np.ndarray) -> np.
     if scale.ndim != 1 or not np.all(scale > 0):
         raise ValueError(f"action_scale_deg must be a 1-D array of positive degrees, got {scale}")
     return (sigma_deg / scale).astype(np.float32)
+
+
+def annealed_sigma_deg(cfg: ExplorationConfig, updates: int) -> float:
+    """σ (degrees) for a policy trained by `updates` learner updates: sigma_deg, or a linear
+    anneal from sigma_start_deg to sigma_deg over the first sigma_anneal_updates."""
+    if cfg.sigma_start_deg is None:
+        return cfg.sigma_deg
+    left = max(0.0, 1.0 - max(updates, 0) / cfg.sigma_anneal_updates)
+    return cfg.sigma_deg + (cfg.sigma_start_deg - cfg.sigma_deg) * left
 
 
 def gaussian_action(mean: np.ndarray, sigma: np.ndarray, rng: np.random.Generator) -> np.ndarray:

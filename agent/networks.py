@@ -15,7 +15,7 @@ import torch._dynamo.exc
 from torch import nn
 
 from icac.agent.config import AgentConfig, CAEConfig, Device, Precision
-from icac.agent.ddpg_networks import DDPGActor, DDPGCritic
+from icac.agent.ddpg_networks import DDPGActor, DDPGCritic, uniform_linear
 
 CPU = torch.device("cpu")
 
@@ -173,13 +173,21 @@ class ValueHead(nn.Module):
 
 
 class Actor(nn.Module):
-    """θAC: φ → dense(hidden, tanh) → |A| tanh; Ac(φ_s) in [−1, 1]^|A| (Sec. 3.1)."""
+    """θAC: φ → dense(hidden, tanh) → |A| tanh; Ac(φ_s) in [−1, 1]^|A| (Sec. 3.1).
 
-    def __init__(self, phi_dim: int, hidden: int, action_dim: int) -> None:
+    `output_init` b draws the output layer uniform in ±b; None keeps PyTorch's default.
+    """
+
+    def __init__(
+        self, phi_dim: int, hidden: int, action_dim: int, output_init: float | None = None
+    ) -> None:
         super().__init__()
-        self.net = nn.Sequential(
-            nn.Linear(phi_dim, hidden), nn.Tanh(), nn.Linear(hidden, action_dim), nn.Tanh()
+        out = (
+            nn.Linear(hidden, action_dim)
+            if output_init is None
+            else uniform_linear(hidden, action_dim, output_init)
         )
+        self.net = nn.Sequential(nn.Linear(phi_dim, hidden), nn.Tanh(), out, nn.Tanh())
 
     def forward(self, phi: torch.Tensor) -> torch.Tensor:
         """φ [N, phi_dim] → actions [N, |A|]."""

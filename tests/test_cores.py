@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 import torch
@@ -9,7 +11,7 @@ import torch
 from icac.agent.actor_core import ActorCore
 from icac.agent.config import AgentConfig
 from icac.agent.episode import Episode
-from icac.agent.exploration import gaussian_action, sigma_in_action_units
+from icac.agent.exploration import annealed_sigma_deg, gaussian_action, sigma_in_action_units
 from icac.agent.learner_core import LearnerCore
 from icac.agent.policy import PolicyMismatch
 from icac.agent.presets import preset
@@ -76,6 +78,40 @@ def test_actor_core_explores_around_the_policy_mean() -> None:
     np.testing.assert_allclose(draws.std(0), [20 / 90, 20 / 45], rtol=0.08)
     with pytest.raises(ValueError, match="uint8"):
         actor.act(obs.astype(np.float32), rng, explore=False)
+
+
+def test_sigma_anneals_with_the_loaded_policy_version() -> None:
+    cfg = cfg_for("cacla")
+    assert cfg.exploration.sigma_start_deg is None  # the paper: σ constant
+    assert [annealed_sigma_deg(cfg.exploration, v) for v in (-1, 0, 10**6)] == [20.0] * 3
+    cfg.exploration.sigma_start_deg, cfg.exploration.sigma_anneal_updates = 60.0, 100
+    assert [annealed_sigma_deg(cfg.exploration, v) for v in (-1, 0, 50, 100, 500)] == [
+        60.0, 60.0, 40.0, 20.0, 20.0
+    ]  # fmt: skip
+    actor = ActorCore(cfg, OBS, A, SCALE)
+    np.testing.assert_allclose(actor.sigma, [60 / 90, 60 / 45], rtol=1e-6)  # nothing loaded
+    snapshot = LearnerCore(cfg, OBS, A).policy_snapshot()
+    assert actor.load(replace(snapshot, version=75))
+    np.testing.assert_allclose(actor.sigma, [30 / 90, 30 / 45], rtol=1e-6)
+    obs, rng = episode(1).obs[0], np.random.default_rng(0)
+    draws = np.stack([actor.act(obs, rng, explore=True) for _ in range(2000)])
+    assert draws[:, 0].std() == pytest.approx(30 / 90, rel=0.1)  # (dimension 1 clips at ±1)
+
+
+def test_actor_output_init_starts_every_action_near_zero() -> None:
+    obs = torch.from_numpy(episode(3, steps=20).obs)
+    for bound in (None, 1e-3):
+        cfg = cfg_for("cacla", seed=4)
+        cfg.heads.actor_output_init = bound
+        learner = LearnerCore(cfg, OBS, A)
+        out = learner.algo.actor.net[2]
+        if bound is None:  # PyTorch's default: uniform in ±1/√hidden
+            assert out.weight.abs().max() > 10 * 1e-3
+            continue
+        assert out.weight.abs().max() <= bound and out.bias.abs().max() <= bound
+        with torch.no_grad():
+            start = learner.algo.policy(obs).numpy()
+        assert np.abs(start).max() <= np.tanh(bound * (cfg.heads.actor_hidden + 1))  # |h| ≤ 1
 
 
 def test_snapshot_reproduces_the_learner_policy_and_versions_only_go_up() -> None:
