@@ -4,7 +4,9 @@ the trials from episode --from to --to, with each target's place seen from the a
 A test trial's line holds the return per target ("returns", in the held-out order). Sparse reach
 pays +10 on success and 0 otherwise (Sec. 3.2.1), so a target was hit when its return is > 0;
 dense returns do not say it, and dense runs are refused. Prints a markdown table: one row per
-target (x, y, distance and angle from the base), one column per run and their mean.
+target (x, y, distance and angle from the base), one column per run and their mean; then each
+run's success on the targets to the left (more than --side-deg left of straight ahead), in
+front and to the right: a run that never learned one side of the workspace shows there.
 
     .venv/bin/python analysis/target_success.py --from 2000 --to 4000 RUN_DIR...
 """
@@ -61,6 +63,26 @@ def target_table(runs: dict[str, np.ndarray], positions: np.ndarray, base: np.nd
     return "\n".join(lines)
 
 
+def side_table(
+    runs: dict[str, np.ndarray], positions: np.ndarray, base: np.ndarray, side_deg: float
+) -> str:
+    """Markdown: per run the success rate on the targets left of +side_deg, between, and right
+    of −side_deg (angles from the base, 0° straight ahead, positive to the left)."""
+    rel = positions - base
+    angle = np.degrees(np.arctan2(rel[:, 1], rel[:, 0]))
+    sides = {
+        "left": angle > side_deg,
+        "front": np.abs(angle) <= side_deg,
+        "right": angle < -side_deg,
+    }
+    head = ["run", *(f"{name} (n = {int(mask.sum())})" for name, mask in sides.items())]
+    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    for label, hits in runs.items():
+        cells = [f"{hits[:, m].mean():.2f}" if m.any() else "—" for m in sides.values()]
+        lines.append("| " + " | ".join([label, *cells]) + " |")
+    return "\n".join(lines)
+
+
 def labelled(dirs: list[Path]) -> list[tuple[str, Path]]:
     """Each run dir's name, or parent/name for all when two names are the same."""
     names = [d.name for d in dirs]
@@ -76,6 +98,12 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("runs", nargs="+", type=Path, metavar="RUN_DIR")
     p.add_argument("--from", dest="start", type=int, default=0, help="first trial's episodes")
     p.add_argument("--to", dest="stop", type=int, default=10**9, help="last trial's episodes")
+    p.add_argument(
+        "--side-deg",
+        type=float,
+        default=40.0,
+        help="targets more than this many degrees off straight ahead count as left or right",
+    )
     return p
 
 
@@ -90,7 +118,10 @@ def main(argv: list[str] | None = None) -> int:
         print(f"target_success: {err}", file=sys.stderr)
         return 2
     count = next(iter(runs.values())).shape[1]
-    print(target_table(runs, env.eval_targets.positions[:count], env.workspace.base_xy))
+    positions, base = env.eval_targets.positions[:count], env.workspace.base_xy
+    print(target_table(runs, positions, base))
+    print(f"\nby direction (left and right: more than {args.side_deg:g}° off straight ahead)\n")
+    print(side_table(runs, positions, base, args.side_deg))
     print("\ntest trials per run: " + ", ".join(f"{k} {len(h)}" for k, h in runs.items()))
     env.close()
     return 0

@@ -39,8 +39,14 @@ def test_success_per_target_over_the_chosen_trials(
     assert analysis.main(["--from", "250", "--to", "500", str(sparse_run)]) == 0
     rows = [r for r in capsys.readouterr().out.splitlines() if r.startswith("| ")][1:]
     cells = [[c.strip() for c in r.strip("|").split("|")] for r in rows]
-    assert [c[-2:] for c in cells] == [["1.00", "1.00"], ["0.50", "0.50"], ["0.50", "0.50"]]
+    assert [c[-2:] for c in cells[:3]] == [["1.00", "1.00"], ["0.50", "0.50"], ["0.50", "0.50"]]
     assert cells[0][1:3] == ["5.4, 23.1", "23.8"]  # held-out target 0, seen from the base
+    # by direction: target 0 is 77° to the left, targets 1 and 2 within 40° of straight ahead
+    assert cells[3][1:] == ["left (n = 1)", "front (n = 2)", "right (n = 0)"]
+    assert cells[4] == [sparse_run.name, "1.00", "0.50", "—"]
+    assert analysis.main(["--side-deg", "30", str(sparse_run)]) == 0
+    rows = [r for r in capsys.readouterr().out.splitlines() if r.startswith("| ")]
+    assert "right (n = 1)" in rows[-2] and rows[-1].endswith("| 0.67 | 0.33 | 0.67 |")
 
 
 def test_two_runs_with_one_name_are_told_apart_by_their_parents(
