@@ -31,17 +31,16 @@ class ActorCore:
         self.fingerprint = fingerprint(cfg, self.obs_shape, action_dim)
         self.shapes = tensor_shapes(cfg, self.obs_shape, action_dim)
         self.exploration = cfg.exploration
-        self.per_degree = sigma_in_action_units(1.0, action_scale_deg)  # σ of 1° per dimension
-        if self.per_degree.shape != (action_dim,):
-            raise ValueError(
-                f"action_scale_deg needs {action_dim} entries, got {self.per_degree.shape}"
-            )
+        self.action_scale_deg = np.asarray(action_scale_deg, dtype=np.float64)
         self.version = -1  # nothing loaded yet: the freshly initialised policy
+        if self.sigma.shape != (action_dim,):
+            raise ValueError(f"action_scale_deg needs {action_dim} entries, got {self.sigma.shape}")
 
     @property
     def sigma(self) -> np.ndarray:
         """σ per action dimension for the loaded policy (annealed by its version, if asked)."""
-        return self.per_degree * annealed_sigma_deg(self.exploration, self.version)
+        sigma_deg = annealed_sigma_deg(self.exploration, self.version)
+        return sigma_in_action_units(sigma_deg, self.action_scale_deg)
 
     def load(self, snapshot: PolicySnapshot) -> bool:
         """Apply a newer snapshot; False (and no change) for one not newer than the current.

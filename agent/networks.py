@@ -182,12 +182,13 @@ class Actor(nn.Module):
         self, phi_dim: int, hidden: int, action_dim: int, output_init: float | None = None
     ) -> None:
         super().__init__()
+        first = nn.Linear(phi_dim, hidden)  # drawn first: the default init's seeded stream
         out = (
             nn.Linear(hidden, action_dim)
             if output_init is None
             else uniform_linear(hidden, action_dim, output_init)
         )
-        self.net = nn.Sequential(nn.Linear(phi_dim, hidden), nn.Tanh(), out, nn.Tanh())
+        self.net = nn.Sequential(first, nn.Tanh(), out, nn.Tanh())
 
     def forward(self, phi: torch.Tensor) -> torch.Tensor:
         """φ [N, phi_dim] → actions [N, |A|]."""
