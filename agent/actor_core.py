@@ -33,14 +33,15 @@ class ActorCore:
         self.exploration = cfg.exploration
         self.action_scale_deg = np.asarray(action_scale_deg, dtype=np.float64)
         self.version = -1  # nothing loaded yet: the freshly initialised policy
+        self.sigma = self._sigma_at(self.version)  # σ per action dimension; changes on load
         if self.sigma.shape != (action_dim,):
             raise ValueError(f"action_scale_deg needs {action_dim} entries, got {self.sigma.shape}")
 
-    @property
-    def sigma(self) -> np.ndarray:
-        """σ per action dimension for the loaded policy (annealed by its version, if asked)."""
-        sigma_deg = annealed_sigma_deg(self.exploration, self.version)
-        return sigma_in_action_units(sigma_deg, self.action_scale_deg)
+    def _sigma_at(self, version: int) -> np.ndarray:
+        """σ per action dimension for a policy of `version` (annealed by it, if asked)."""
+        return sigma_in_action_units(
+            annealed_sigma_deg(self.exploration, version), self.action_scale_deg
+        )
 
     def load(self, snapshot: PolicySnapshot) -> bool:
         """Apply a newer snapshot; False (and no change) for one not newer than the current.
@@ -53,6 +54,7 @@ class ActorCore:
         tensors = {k: torch.from_numpy(v) for k, v in snapshot.tensors.items()}
         self.policy.load_state_dict(tensors)
         self.version = snapshot.version
+        self.sigma = self._sigma_at(self.version)
         return True
 
     def act(self, obs: np.ndarray, rng: np.random.Generator, explore: bool) -> np.ndarray:
