@@ -50,15 +50,22 @@ def target_hits(run_dir: Path, start: int, stop: int) -> np.ndarray:
     return np.array([trials[k] for k in sorted(trials)], dtype=np.float64) > 0.0
 
 
+def bearing_deg(positions: np.ndarray, base: np.ndarray) -> np.ndarray:
+    """Each target's direction from `base` in degrees: 0° straight ahead, positive to the left."""
+    rel = positions - base
+    return np.degrees(np.arctan2(rel[:, 1], rel[:, 0]))
+
+
 def target_table(runs: dict[str, np.ndarray], positions: np.ndarray, base: np.ndarray) -> str:
     """Markdown: per target its place from `base` and each run's success rate, then the mean."""
     head = ["target", "x, y (cm)", "distance (cm)", "angle (°)", *runs, "mean"]
     lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     rates = np.array([hits.mean(0) for hits in runs.values()])  # [runs, targets]
+    angles = bearing_deg(positions, base)
     for i, rate in enumerate(rates.T):
         dx, dy = (positions[i] - base) * 100.0
         cells = [str(i), f"{dx:.1f}, {dy:.1f}", f"{np.hypot(dx, dy):.1f}"]
-        cells += [f"{np.degrees(np.arctan2(dy, dx)):.0f}", *(f"{r:.2f}" for r in rate)]
+        cells += [f"{angles[i]:.0f}", *(f"{r:.2f}" for r in rate)]
         lines.append("| " + " | ".join([*cells, f"{rate.mean():.2f}"]) + " |")
     return "\n".join(lines)
 
@@ -67,9 +74,8 @@ def side_table(
     runs: dict[str, np.ndarray], positions: np.ndarray, base: np.ndarray, side_deg: float
 ) -> str:
     """Markdown: per run the success rate on the targets left of +side_deg, between, and right
-    of −side_deg (angles from the base, 0° straight ahead, positive to the left)."""
-    rel = positions - base
-    angle = np.degrees(np.arctan2(rel[:, 1], rel[:, 0]))
+    of −side_deg (`bearing_deg`)."""
+    angle = bearing_deg(positions, base)
     sides = {
         "left": angle > side_deg,
         "front": np.abs(angle) <= side_deg,
