@@ -2,7 +2,8 @@
 
 One minibatch update: the target value (Eq. 6, target encoder ω' and head θV'), one Adam step on
 L_c + L_v (Eqs. 5, 6) for (ω, ω̃, θV) with PER importance weights, the CACLA actor step (Eq. 7) on
-the detached φ of the samples with δ > 0 only, and the soft target update.
+the detached φ of the samples with δ > 0 only (δ less the annealed r_int with
+`optim.actor_delta` "extrinsic", a variant), and the soft target update.
 """
 
 from __future__ import annotations
@@ -142,6 +143,12 @@ class CaclaLearner:
         self.actor_opt.step()
         return loss.item()
 
+    def actor_td(self, td: torch.Tensor, batch: Batch) -> torch.Tensor:
+        """The δ the actor's step sees: δ ("total"), or δ − the annealed r_int ("extrinsic")."""
+        if self.cfg.optim.actor_delta == "total" or batch.bonuses is None:
+            return td
+        return td - to_device(batch.bonuses, self.device)
+
     def actor_weights(self, td: torch.Tensor) -> torch.Tensor:
         """Eq. 4's weight per sample: 1 for "cacla"; ⌈δ/√var_δ⌉ for "cacla_var", with var_δ
         the running mean of the minibatches' mean δ² (starting at the first one's)."""
@@ -166,7 +173,9 @@ class CaclaLearner:
         rewards, dones = to_device(batch.rewards, self.device), to_device(batch.dones, self.device)
         y = self.td_target(rewards, next_x, dones)
         phi, td, terms = self.critic_step(x, y, to_device(batch.weights, self.device))
-        loss_a = self.actor_step(phi, to_device(batch.actions, self.device), td)
+        loss_a = self.actor_step(
+            phi, to_device(batch.actions, self.device), self.actor_td(td, batch)
+        )
         self.soft_update_targets()
         metrics = {
             **terms,

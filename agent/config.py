@@ -70,6 +70,10 @@ class OptimConfig(_Strict):
     # noise counts once and a clear improvement several times (docs/results.md, sixth look)
     actor_rule: Literal["cacla", "cacla_var"] = "cacla"
     td_var_rate: float = Field(1e-3, gt=0.0, le=1.0)
+    # The δ of the actor's test and weights (not the critic's): "total", δ of r (Eq. 11, the
+    # paper); "extrinsic", δ minus the step's own annealed r_int, so a step is not a target for
+    # the actor for its novelty alone (Deep ICAC only; docs/results.md, the twelfth look)
+    actor_delta: Literal["total", "extrinsic"] = "total"
 
 
 class ReplayConfig(_Strict):

@@ -75,9 +75,13 @@ class LearnerCore:
         return ScoredEpisode(episode, r_int.astype(np.float32), r.astype(np.float32))
 
     def store(self, scored: ScoredEpisode) -> None:
-        """Alg. 1 line 12: insert (s_t, a_t, r_t, s_t+1) into the replay; count the insert."""
+        """Alg. 1 line 12: insert (s_t, a_t, r_t, s_t+1) into the replay; count the insert.
+
+        r_t − r_ext,t (Eq. 11's annealed r_int) goes with it, for `optim.actor_delta`.
+        """
         ep = scored.episode
-        self.replay.add_episode(ep.obs, ep.actions, scored.rewards_total, ep.terminated)
+        bonuses = scored.rewards_total - ep.rewards.astype(np.float32)
+        self.replay.add_episode(ep.obs, ep.actions, scored.rewards_total, ep.terminated, bonuses)
         self.limiter.record_insert(ep.length)
 
     def ingest(self, episode: Episode) -> ScoredEpisode:

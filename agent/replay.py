@@ -162,6 +162,7 @@ class Batch:
     rewards: np.ndarray  # float32 [B]
     next_obs: np.ndarray  # uint8 [B, H, W, C]
     dones: np.ndarray  # float32 [B]
+    bonuses: np.ndarray | None = None  # float32 [B], Eq. 11's r_int term inside rewards (None: 0)
 
 
 class ReplayBuffer:
@@ -200,6 +201,7 @@ class ReplayBuffer:
         self._frames = np.zeros((capacity, *self.obs_shape), dtype=np.uint8)
         self._actions = np.zeros((capacity, action_dim), dtype=np.float32)
         self._rewards = np.zeros(capacity, dtype=np.float32)
+        self._bonuses = np.zeros(capacity, dtype=np.float32)
         self._dones = np.zeros(capacity, dtype=np.float32)
 
     def __len__(self) -> int:
@@ -209,27 +211,37 @@ class ReplayBuffer:
     @property
     def nbytes(self) -> int:
         """Bytes of all preallocated arrays (frames, transitions and priority trees)."""
-        arrays = (self._frames, self._actions, self._rewards, self._dones)
+        arrays = (self._frames, self._actions, self._rewards, self._bonuses, self._dones)
         return sum(a.nbytes for a in arrays) + self.sampler.nbytes
 
     def add_episode(
-        self, obs: np.ndarray, actions: np.ndarray, rewards: np.ndarray, terminated: bool
+        self,
+        obs: np.ndarray,
+        actions: np.ndarray,
+        rewards: np.ndarray,
+        terminated: bool,
+        bonuses: np.ndarray | None = None,
     ) -> np.ndarray:
         """Store an episode: obs uint8 [T+1, H, W, C], actions [T, A], rewards [T].
 
+        bonuses [T] is the part of each reward that is Eq. 11's annealed r_int (zeros if None).
         done = 1 only on the last transition and only if the episode terminated (a truncated
         episode bootstraps from its last frame). Returns the T transition slots.
         """
-        obs, actions, rewards = self._check_episode(obs, actions, rewards)
+        if bonuses is None:
+            bonuses = np.zeros(len(rewards), dtype=np.float32)
+        obs, actions, rewards, bonuses = self._check_episode(obs, actions, rewards, bonuses)
         slots = self.sampler.add(len(obs))
         transitions, last = slots[:-1], slots[-1:]
         self._frames[slots] = obs
         self._actions[transitions] = actions
         self._rewards[transitions] = rewards
+        self._bonuses[transitions] = bonuses
         self._dones[transitions] = 0.0
         self._dones[transitions[-1]] = float(bool(terminated))
         self._actions[last] = 0.0
         self._rewards[last] = 0.0
+        self._bonuses[last] = 0.0
         self._dones[last] = 0.0
         self.sampler.disable(last)
         return transitions
@@ -245,6 +257,7 @@ class ReplayBuffer:
             rewards=self._rewards[indices],
             next_obs=self._frames[(indices + 1) % self.capacity],
             dones=self._dones[indices],
+            bonuses=self._bonuses[indices],
         )
 
     def update_priorities(self, indices: np.ndarray, td_errors: np.ndarray) -> None:
@@ -271,9 +284,10 @@ class ReplayBuffer:
         self.sampler.load_state_dict(d["sampler"])
 
     def _check_episode(
-        self, obs: np.ndarray, actions: np.ndarray, rewards: np.ndarray
-    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        obs, actions, rewards = np.asarray(obs), np.asarray(actions), np.asarray(rewards)
+        self, obs: np.ndarray, actions: np.ndarray, rewards: np.ndarray, bonuses: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        obs, actions = np.asarray(obs), np.asarray(actions)
+        rewards, bonuses = np.asarray(rewards), np.asarray(bonuses)
         if obs.dtype != np.uint8:
             raise ValueError(f"obs must be uint8, got {obs.dtype}")
         if obs.ndim != 4 or obs.shape[1:] != self.obs_shape or len(obs) < 2:
@@ -283,12 +297,14 @@ class ReplayBuffer:
             raise ValueError(f"episode of {steps + 1} frames exceeds capacity {self.capacity}")
         if actions.shape != (steps, self.action_dim):
             raise ValueError(f"actions must be [{steps}, {self.action_dim}], got {actions.shape}")
-        if rewards.shape != (steps,):
-            raise ValueError(f"rewards must be [{steps}], got {rewards.shape}")
-        for name, a in (("actions", actions), ("rewards", rewards)):
+        for name, a in (("rewards", rewards), ("bonuses", bonuses)):
+            if a.shape != (steps,):
+                raise ValueError(f"{name} must be [{steps}], got {a.shape}")
+        for name, a in (("actions", actions), ("rewards", rewards), ("bonuses", bonuses)):
             if not np.issubdtype(a.dtype, np.floating) or not np.all(np.isfinite(a)):
                 raise ValueError(f"{name} must be finite floats, got dtype {a.dtype}")
-        return obs, actions.astype(np.float32), rewards.astype(np.float32)
+        f32 = np.float32
+        return obs, actions.astype(f32), rewards.astype(f32), bonuses.astype(f32)
 
 
 def beta_schedule(beta0: float, updates: int, horizon: int) -> float:

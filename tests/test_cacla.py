@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import copy
+import dataclasses
 
 import numpy as np
 import pytest
@@ -136,6 +137,30 @@ def test_cacla_var_weighs_each_positive_sample_by_delta_over_its_running_sd() ->
     assert restored.td_var.item() == pytest.approx(learner.td_var.item())
     plain = CaclaLearner(tiny_cfg(), OBS, A)
     assert torch.equal(plain.actor_weights(td), torch.ones(4)) and plain.td_var is None
+
+
+def test_extrinsic_actor_delta_takes_the_annealed_r_int_out_of_the_actor_test() -> None:
+    """Samples whose δ > 0 only through their r_int term move the actor with "total" only."""
+    torch.manual_seed(0)
+    batch = make_batch(6)
+    total, extrinsic = CaclaLearner(tiny_cfg(), OBS, A), CaclaLearner(tiny_cfg(), OBS, A)
+    extrinsic.cfg.optim.actor_delta = "extrinsic"
+    extrinsic.load_state_dict(total.state_dict())
+    td = torch.tensor([0.5, -1.0, 2.0, 0.1, -0.2, 0.3])
+    bonused = dataclasses.replace(batch, bonuses=np.array([1.0, 0, 1.5, 0.1, 0, 0.3], np.float32))
+    assert torch.allclose(
+        extrinsic.actor_td(td, bonused), torch.tensor([-0.5, -1, 0.5, 0, -0.2, 0])
+    )
+    assert torch.equal(total.actor_td(td, bonused), td)  # the paper's δ
+    assert torch.equal(extrinsic.actor_td(td, batch), td)  # no bonuses (DDPG's, old batches)
+    bonused = dataclasses.replace(
+        batch, rewards=np.full(6, 50.0, np.float32), bonuses=np.full(6, 100.0, np.float32)
+    )  # r = r_ext + bonus with r_ext = −50: δ ≈ 50 with the bonus, ≈ −50 without (V ≈ 0)
+    before = params(total.actor)
+    total.update(bonused)
+    assert not same(params(total.actor), before)  # its r_int made every δ positive
+    extrinsic.update(bonused)
+    assert same(params(extrinsic.actor), before)  # without it no δ is, so no actor step
 
 
 def test_state_dict_round_trips_every_part_and_rejects_a_missing_one() -> None:

@@ -162,6 +162,16 @@ def test_score_gives_intrinsic_rewards_only_for_icac() -> None:
         LearnerCore(cfg_for("icac"), OBS, A).score(episode(3, steps=0))
 
 
+def test_store_keeps_eq11s_intrinsic_term_beside_each_reward() -> None:
+    core = LearnerCore(cfg_for("icac"), OBS, A)
+    scored = core.ingest(episode(3))
+    batch = core.replay.sample(32, beta=1.0, rng=np.random.default_rng(0))
+    step = batch.indices  # one episode from slot 0: slot t holds step t
+    expected = scored.rewards_total[step] - scored.episode.rewards[step]
+    np.testing.assert_allclose(batch.bonuses, expected, rtol=1e-6)
+    assert batch.bonuses.any()  # icac's r_int is not all zero (the test above)
+
+
 def test_rate_limited_training_schedule() -> None:
     learner = LearnerCore(cfg_for("cacla"), OBS, A)  # min_size 8, one update per transition
     learner.ingest(episode(4))

@@ -126,7 +126,8 @@ def test_sampled_frames_are_the_episode_states() -> None:
     buffer = ReplayBuffer(capacity=32, obs_shape=OBS_SHAPE, action_dim=2)
     for first, steps in ((0, 5), (100, 7)):
         obs, actions, rewards = _episode(first, steps)
-        slots = buffer.add_episode(obs, actions, rewards, terminated=False)
+        bonuses = rewards / 2 if first else None  # the first episode has none (zeros)
+        slots = buffer.add_episode(obs, actions, rewards, False, bonuses)
         assert len(slots) == steps
     assert len(buffer) == 12
     batch = buffer.sample(64, beta=0.4, rng=np.random.default_rng(0))
@@ -134,6 +135,7 @@ def test_sampled_frames_are_the_episode_states() -> None:
     np.testing.assert_array_equal(batch.obs[:, 0, 0, 0], step_values)
     np.testing.assert_array_equal(batch.next_obs[:, 0, 0, 0], step_values + 1)
     np.testing.assert_allclose(batch.rewards, step_values / 10.0, rtol=1e-6)
+    np.testing.assert_allclose(batch.bonuses, (step_values >= 100) * step_values / 20, rtol=1e-6)
     assert batch.obs.dtype == np.uint8 and batch.obs.shape == (64, *OBS_SHAPE)
     assert batch.actions.dtype == np.float32 and batch.dones.dtype == np.float32
     last_frames = {5, 107}
@@ -184,6 +186,10 @@ def test_add_episode_validation() -> None:
         buffer.add_episode(obs, actions, rewards[:, None], True)
     with pytest.raises(ValueError, match="finite"):
         buffer.add_episode(obs, np.full_like(actions, np.nan), rewards, True)
+    with pytest.raises(ValueError, match="bonuses"):
+        buffer.add_episode(obs, actions, rewards, True, rewards[:2])
+    with pytest.raises(ValueError, match="bonuses"):
+        buffer.add_episode(obs, actions, rewards, True, np.full_like(rewards, np.inf))
     with pytest.raises(ValueError, match="capacity"):
         buffer.add_episode(*_episode(0, 6), True)
     assert len(buffer) == 0
