@@ -123,7 +123,7 @@ class IntrinsicMotivation:
         return rewards
 
     def anneal(self, r_ext: np.ndarray, r_int: np.ndarray) -> np.ndarray:
-        """Eq. 11: r = r_ext + r_int / (1 + D·t) for one episode.
+        """Eq. 11: r = r_ext + r_int / (1 + D·t) for one episode (r_int times `cfg.scale`).
 
         t is Alg. 1's step t = 1..T of the transition in its episode ("step": r_int is annealed
         within each episode, never across training), or counts the transitions annealed before
@@ -143,7 +143,8 @@ class IntrinsicMotivation:
             self._t += 1
         else:
             t = np.arange(1, len(r_ext) + 1)
-        return (r_ext + r_int / (1.0 + self.cfg.decay_D * t)).astype(np.float32)  # Eq. 11
+        bonus = self.cfg.scale * r_int / (1.0 + self.cfg.decay_D * t)
+        return (r_ext + bonus).astype(np.float32)  # Eq. 11
 
     def state_dict(self) -> dict:
         """ITM, predictor weights and Adam states, error histories, normaliser and t (copies)."""

@@ -123,6 +123,14 @@ def test_annealing(unit: str) -> None:
         np.testing.assert_allclose(second, [1 / 1.1, 0.5 + 1 / 1.2], rtol=1e-6)
 
 
+def test_scale_multiplies_only_the_intrinsic_term() -> None:
+    im = IntrinsicMotivation(
+        IntrinsicConfig(decay_D=0.1, scale=5.0), ITMConfig(), phi_dim=2, action_dim=1, seed=0
+    )
+    r = im.anneal(np.array([10.0, 0.0]), np.array([0.2, 1.0]))
+    np.testing.assert_allclose(r, [10.0 + 5 * 0.2 / 1.1, 5 / 1.2], rtol=1e-6)
+
+
 def test_state_round_trip_gives_identical_future_rewards() -> None:
     cfg, itm_cfg = IntrinsicConfig(window_mu=3, lag_T=2), ITMConfig(e_max=4.0)
     original = IntrinsicMotivation(cfg, itm_cfg, phi_dim=16, action_dim=2, seed=3)
