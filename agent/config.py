@@ -139,7 +139,7 @@ class IntrinsicConfig(_Strict):
     window_mu: PositiveInt = 10  # μ: predictions averaged in ⟨e⟩ (not given in the paper)
     lag_T: PositiveInt = 10  # T: lag between the two averages of Eq. 9 (not given in the paper)
     decay_D: PositiveFloat = 0.1
-    # a factor on Eq. 11's r_int term: 1 in the paper; larger puts r_int above the critic's
+    # a factor on Eq. 11's r_int term: 1 in the paper; larger brings r_int toward the critic's
     # noise on sparse rewards (a variant: docs/results.md, the twelfth look)
     scale: PositiveFloat = 1.0
     # t of Eq. 11: Alg. 1's step t within the episode, or the transitions or episodes so far
