@@ -6,7 +6,13 @@ import numpy as np
 import torch
 
 from icac.agent.config import AgentConfig
-from icac.agent.exploration import annealed_sigma_deg, gaussian_action, sigma_in_action_units
+from icac.agent.exploration import (
+    annealed_sigma_deg,
+    explores_uniformly,
+    gaussian_action,
+    sigma_in_action_units,
+    uniform_action,
+)
 from icac.agent.policy import (
     PolicySnapshot,
     build_policy,
@@ -58,9 +64,12 @@ class ActorCore:
         return True
 
     def act(self, obs: np.ndarray, rng: np.random.Generator, explore: bool) -> np.ndarray:
-        """uint8 HWC image → f32 action in [−1, 1]^|A|: the mean, or a Gaussian sample around it."""
+        """uint8 HWC image → f32 action in [−1, 1]^|A|: the mean, or a Gaussian sample around it
+        (a uniform one during the start steps, `exploration.uniform_updates`)."""
         if obs.dtype != np.uint8 or obs.shape != self.obs_shape:
             raise ValueError(f"obs must be uint8 {self.obs_shape}, got {obs.dtype} {obs.shape}")
+        if explore and explores_uniformly(self.exploration, self.version):
+            return uniform_action(self.sigma.shape[0], rng)
         with torch.no_grad():
             mean = self.policy(torch.from_numpy(obs[None]))[0].numpy()
         return gaussian_action(mean, self.sigma, rng) if explore else mean.astype(np.float32)

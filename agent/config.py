@@ -9,7 +9,15 @@ from __future__ import annotations
 
 from typing import Any, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, PositiveFloat, PositiveInt, model_validator
+from pydantic import (
+    BaseModel,
+    ConfigDict,
+    Field,
+    NonNegativeInt,
+    PositiveFloat,
+    PositiveInt,
+    model_validator,
+)
 
 Algo = Literal["icac", "cacla", "ddpg"]
 Precision = Literal["fp32", "bf16", "auto"]  # auto: bf16 where the device has it natively
@@ -151,11 +159,14 @@ class ExplorationConfig(_Strict):
 
     σ is sigma_deg throughout (the paper), or, with sigma_start_deg set, goes linearly from
     sigma_start_deg to sigma_deg over the policy's first sigma_anneal_updates learner updates.
+    With uniform_updates > 0, a policy with fewer learner updates than that explores with
+    actions drawn uniformly over the action box instead (TD3's start steps; 0 = the paper).
     """
 
     sigma_deg: PositiveFloat = 20.0
     sigma_start_deg: PositiveFloat | None = None
     sigma_anneal_updates: PositiveInt = 1000
+    uniform_updates: NonNegativeInt = 0
 
 
 class DDPGConfig(_Strict):

@@ -1,4 +1,5 @@
-"""Gaussian exploration around the actor output, σ in joint degrees (Sec. 3.1, Alg. 1 line 7)."""
+"""Gaussian exploration around the actor output, σ in joint degrees (Sec. 3.1, Alg. 1 line 7),
+and the optional uniform start steps before it."""
 
 from __future__ import annotations
 
@@ -22,6 +23,16 @@ def annealed_sigma_deg(cfg: ExplorationConfig, updates: int) -> float:
         return cfg.sigma_deg
     left = max(0.0, 1.0 - max(updates, 0) / cfg.sigma_anneal_updates)
     return cfg.sigma_deg + (cfg.sigma_start_deg - cfg.sigma_deg) * left
+
+
+def explores_uniformly(cfg: ExplorationConfig, updates: int) -> bool:
+    """Whether a policy trained by `updates` learner updates still acts uniformly (start steps)."""
+    return max(updates, 0) < cfg.uniform_updates
+
+
+def uniform_action(action_dim: int, rng: np.random.Generator) -> np.ndarray:
+    """a ~ U([−1, 1]^|A|): TD3's start steps, the whole joint range with equal weight."""
+    return rng.uniform(-1.0, 1.0, size=action_dim).astype(np.float32)
 
 
 def gaussian_action(mean: np.ndarray, sigma: np.ndarray, rng: np.random.Generator) -> np.ndarray:

@@ -11,7 +11,12 @@ import torch
 from icac.agent.actor_core import ActorCore
 from icac.agent.config import AgentConfig
 from icac.agent.episode import Episode
-from icac.agent.exploration import annealed_sigma_deg, gaussian_action, sigma_in_action_units
+from icac.agent.exploration import (
+    annealed_sigma_deg,
+    explores_uniformly,
+    gaussian_action,
+    sigma_in_action_units,
+)
 from icac.agent.learner_core import LearnerCore
 from icac.agent.policy import PolicyMismatch
 from icac.agent.presets import preset
@@ -96,6 +101,26 @@ def test_sigma_anneals_with_the_loaded_policy_version() -> None:
     obs, rng = episode(1).obs[0], np.random.default_rng(0)
     draws = np.stack([actor.act(obs, rng, explore=True) for _ in range(2000)])
     assert draws[:, 0].std() == pytest.approx(30 / 90, rel=0.1)  # (dimension 1 clips at ±1)
+
+
+def test_uniform_start_steps_until_the_policy_has_enough_updates() -> None:
+    cfg = cfg_for("cacla")
+    assert not explores_uniformly(cfg.exploration, -1)  # the paper: Gaussian from the start
+    cfg.exploration.uniform_updates = 100
+    assert [explores_uniformly(cfg.exploration, v) for v in (-1, 0, 99, 100)] == [
+        True, True, True, False
+    ]  # fmt: skip
+    actor, rng = ActorCore(cfg, OBS, A, SCALE), np.random.default_rng(0)
+    obs = episode(1).obs[0]
+    mean = actor.act(obs, rng, explore=False)
+    draws = np.stack([actor.act(obs, rng, explore=True) for _ in range(4000)])
+    assert draws.dtype == np.float32 and draws.min() >= -1.0 and draws.max() <= 1.0
+    np.testing.assert_allclose(draws.std(0), [1 / np.sqrt(3)] * A, rtol=0.05)  # U(−1, 1)
+    np.testing.assert_allclose(draws.mean(0), [0.0] * A, atol=0.04)  # not around the mean
+    assert np.array_equal(actor.act(obs, rng, explore=False), mean)  # tests use the mean
+    assert actor.load(replace(LearnerCore(cfg, OBS, A).policy_snapshot(), version=100))
+    draws = np.stack([actor.act(obs, rng, explore=True) for _ in range(1000)])
+    np.testing.assert_allclose(draws.std(0), [20 / 90, 20 / 45], rtol=0.1)  # Gaussian again
 
 
 def test_actor_output_init_starts_every_action_near_zero() -> None:
