@@ -24,12 +24,12 @@ from typing import Any
 
 import numpy as np
 from cores import build_cores
-from variants import add_run_arguments
+from in_process import add_train_arguments, train, train_config
 
 from icac.agent.actor_core import ActorCore
-from icac.agent.loop import evaluate, run_in_process
+from icac.agent.loop import evaluate
 from icac.agent.policy import PolicySnapshot
-from icac.services.config import ConfigError, build_config
+from icac.services.config import ConfigError
 from icac.sim_workers.make import make_env
 
 
@@ -61,10 +61,7 @@ class PolicyAverage:
 def parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="averaged_policy", description=__doc__.split("\n\n")[0])
     p.add_argument("--out", type=Path, required=True, help="JSON file to write")
-    p.add_argument("--env", choices=["reach", "grasp"], default="reach")
-    add_run_arguments(p, algo="icac", algos=("icac", "cacla", "ddpg"))
-    p.add_argument("--episodes", type=int, default=None, help="default: the config's 10,000")
-    p.add_argument("--config", type=Path, default=None, help="JSON overrides, as icac-experiment")
+    add_train_arguments(p)
     p.add_argument("--tau", type=float, action="append", help="averaging rate (repeatable)")
     return p
 
@@ -72,15 +69,7 @@ def parser() -> argparse.ArgumentParser:
 def main(argv: list[str] | None = None) -> int:
     args = parser().parse_args(argv)
     try:
-        cfg = build_config(
-            preset_name=args.preset,
-            env=args.env,
-            reward=args.reward,
-            algo=args.algo,
-            seed=args.seed,
-            episodes=args.episodes,
-            config_file=args.config,
-        )
+        cfg = train_config(args)
         averages = [PolicyAverage(t) for t in args.tau or [0.02]]
     except (ConfigError, ValueError) as err:
         print(f"averaged_policy: {err}", file=sys.stderr)
@@ -115,16 +104,7 @@ def main(argv: list[str] | None = None) -> int:
         print(f"test trial at {r['episode']}: policy {r['mean_return']:.2f}, {means}", flush=True)
 
     try:
-        run_in_process(
-            env,
-            learner,
-            actor,
-            cfg.schedule.episodes,
-            np.random.default_rng(cfg.agent.seed),
-            eval_every=cfg.schedule.eval_every,
-            eval_episodes=cfg.schedule.eval_episodes,
-            on_record=record,
-        )
+        train(cfg, env, learner, actor, record)
     finally:
         env.close()
         test_env.close()

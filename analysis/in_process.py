@@ -16,13 +16,17 @@ from __future__ import annotations
 import argparse
 import sys
 import time
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
+import gymnasium as gym
 import numpy as np
 from cores import build_cores
 from variants import add_run_arguments
 
+from icac.agent.actor_core import ActorCore
+from icac.agent.learner_core import LearnerCore
 from icac.agent.loop import run_in_process
 from icac.services.config import ConfigError, RunConfig, build_config
 from icac.services.metrics import MetricsLog
@@ -52,28 +56,58 @@ class RunWriter:
         self._log.close()
 
 
-def parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="in_process", description=__doc__.split("\n\n")[0])
-    p.add_argument("--out", type=Path, required=True, help="run directory to create")
+def add_train_arguments(p: argparse.ArgumentParser) -> None:
+    """--env, --reward, --algo, --preset, --seed, --episodes and --config of one run."""
     p.add_argument("--env", choices=["reach", "grasp"], default="reach")
     add_run_arguments(p, algo="icac", algos=("icac", "cacla", "ddpg"))
     p.add_argument("--episodes", type=int, default=None, help="default: the config's 10,000")
     p.add_argument("--config", type=Path, default=None, help="JSON overrides, as icac-experiment")
+
+
+def train_config(args: argparse.Namespace) -> RunConfig:
+    """The run's config as icac-experiment builds it (preset, then --config overrides)."""
+    return build_config(
+        preset_name=args.preset,
+        env=args.env,
+        reward=args.reward,
+        algo=args.algo,
+        seed=args.seed,
+        episodes=args.episodes,
+        config_file=args.config,
+    )
+
+
+def train(
+    cfg: RunConfig,
+    env: gym.Env,
+    learner: LearnerCore,
+    actor: ActorCore,
+    on_record: Callable[[dict[str, Any]], None],
+) -> None:
+    """`cfg`'s episodes and test trials on the cores, seeded by the agent's seed."""
+    run_in_process(
+        env,
+        learner,
+        actor,
+        cfg.schedule.episodes,
+        np.random.default_rng(cfg.agent.seed),
+        eval_every=cfg.schedule.eval_every,
+        eval_episodes=cfg.schedule.eval_episodes,
+        on_record=on_record,
+    )
+
+
+def parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="in_process", description=__doc__.split("\n\n")[0])
+    p.add_argument("--out", type=Path, required=True, help="run directory to create")
+    add_train_arguments(p)
     return p
 
 
 def main(argv: list[str] | None = None) -> int:
     args = parser().parse_args(argv)
     try:
-        cfg = build_config(
-            preset_name=args.preset,
-            env=args.env,
-            reward=args.reward,
-            algo=args.algo,
-            seed=args.seed,
-            episodes=args.episodes,
-            config_file=args.config,
-        )
+        cfg = train_config(args)
         writer = RunWriter(args.out, cfg)
     except ConfigError as err:
         print(f"in_process: {err}", file=sys.stderr)
@@ -88,16 +122,7 @@ def main(argv: list[str] | None = None) -> int:
                   f"({time.monotonic() - started:.0f} s)", flush=True)  # fmt: skip
 
     try:
-        run_in_process(
-            env,
-            learner,
-            actor,
-            cfg.schedule.episodes,
-            np.random.default_rng(cfg.agent.seed),
-            eval_every=cfg.schedule.eval_every,
-            eval_episodes=cfg.schedule.eval_episodes,
-            on_record=record,
-        )
+        train(cfg, env, learner, actor, record)
     finally:
         writer.close()
         env.close()
