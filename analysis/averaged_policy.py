@@ -40,22 +40,23 @@ class PolicyAverage:
         if not 0.0 < tau <= 1.0:
             raise ValueError(f"tau must be in (0, 1], got {tau}")
         self.tau = tau
-        self.tensors: dict[str, np.ndarray] | None = None
+        self.average: PolicySnapshot | None = None  # the first snapshot's architecture
 
     def update(self, snapshot: PolicySnapshot) -> None:
         """Move the average toward `snapshot`'s weights."""
-        if self.tensors is None:
-            self.tensors = {k: v.copy() for k, v in snapshot.tensors.items()}
+        if self.average is None:
+            tensors = {k: v.copy() for k, v in snapshot.tensors.items()}
+            self.average = replace(snapshot, tensors=tensors)
             return
         for k, v in snapshot.tensors.items():
-            self.tensors[k] += self.tau * (v - self.tensors[k])
+            self.average.tensors[k] += self.tau * (v - self.average.tensors[k])
 
-    def snapshot(self, like: PolicySnapshot, version: int) -> PolicySnapshot:
-        """The average as a snapshot of `like`'s architecture, numbered `version`."""
-        if self.tensors is None:
+    def snapshot(self, version: int) -> PolicySnapshot:
+        """A copy of the average, numbered `version`."""
+        if self.average is None:
             raise ValueError("no snapshot averaged yet")
-        tensors = {k: v.copy() for k, v in self.tensors.items()}
-        return replace(like, version=version, tensors=tensors)
+        tensors = {k: v.copy() for k, v in self.average.tensors.items()}
+        return replace(self.average, version=version, tensors=tensors)
 
 
 def parser() -> argparse.ArgumentParser:
@@ -79,20 +80,20 @@ def main(argv: list[str] | None = None) -> int:
     scale = env.unwrapped.action_scale_deg
     testers = [ActorCore(cfg.agent, cfg.obs_shape, len(scale), scale) for _ in averages]
     result: dict[str, Any] = {"taus": [a.tau for a in averages], "trials": []}
-    trained_at = [-1]
+    trained_at = -1
 
     def record(r: dict[str, Any]) -> None:
-        if r["kind"] == "episode" and learner.updates != trained_at[0]:
-            trained_at[0] = learner.updates
+        nonlocal trained_at
+        if r["kind"] == "episode" and learner.updates != trained_at:
+            trained_at = learner.updates
             snapshot = learner.policy_snapshot()
             for average in averages:
                 average.update(snapshot)
         if r["kind"] != "eval":
             return
-        like = learner.policy_snapshot()
         trial = {"episodes": r["episode"], "policy": r["returns"], "averages": []}
         for average, tester in zip(averages, testers, strict=True):
-            tester.load(average.snapshot(like, version=r["episode"]))
+            tester.load(average.snapshot(version=r["episode"]))
             test = evaluate(test_env, tester, np.random.default_rng(0), len(r["returns"]))
             trial["averages"].append(test["returns"])
         result["trials"].append(trial)

@@ -42,9 +42,9 @@ def test_policy_average_moves_by_tau(load_analysis: Callable[[str], ModuleType])
     average = load_analysis("averaged_policy").PolicyAverage(0.25)
     snap = PolicySnapshot(0, "fp", "cacla", {"w": np.zeros(2, np.float32)})
     with pytest.raises(ValueError, match="no snapshot"):
-        average.snapshot(snap, 1)
+        average.snapshot(1)
     average.update(snap)
     average.update(PolicySnapshot(1, "fp", "cacla", {"w": np.full(2, 4.0, np.float32)}))
-    got = average.snapshot(snap, 7)
-    assert got.version == 7 and got.tensors["w"].dtype == np.float32
+    got = average.snapshot(7)
+    assert got.version == 7 and got.tensors["w"].dtype == np.float32 and got.algo == "cacla"
     np.testing.assert_array_equal(got.tensors["w"], [1.0, 1.0])
