@@ -65,10 +65,11 @@ class ActorCore:
 
     def act(self, obs: np.ndarray, rng: np.random.Generator, explore: bool) -> np.ndarray:
         """uint8 HWC image → f32 action in [−1, 1]^|A|: the mean, or a Gaussian sample around it
-        (a uniform one during the start steps, `exploration.uniform_updates`)."""
+        (a uniform one during the start steps, `exploration.uniform_updates`, or with
+        probability `exploration.uniform_prob`)."""
         if obs.dtype != np.uint8 or obs.shape != self.obs_shape:
             raise ValueError(f"obs must be uint8 {self.obs_shape}, got {obs.dtype} {obs.shape}")
-        if explore and explores_uniformly(self.exploration, self.version):
+        if explore and explores_uniformly(self.exploration, self.version, rng):
             return uniform_action(self.sigma.shape[0], rng)
         with torch.no_grad():
             mean = self.policy(torch.from_numpy(obs[None]))[0].numpy()

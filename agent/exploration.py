@@ -1,5 +1,5 @@
 """Gaussian exploration around the actor output, σ in joint degrees (Sec. 3.1, Alg. 1 line 7),
-and the optional uniform start steps before it."""
+and the optional uniform actions: start steps before it, ε-uniform steps beside it."""
 
 from __future__ import annotations
 
@@ -25,9 +25,12 @@ def annealed_sigma_deg(cfg: ExplorationConfig, updates: int) -> float:
     return cfg.sigma_deg + (cfg.sigma_start_deg - cfg.sigma_deg) * left
 
 
-def explores_uniformly(cfg: ExplorationConfig, updates: int) -> bool:
-    """Whether a policy trained by `updates` learner updates still acts uniformly (start steps)."""
-    return max(updates, 0) < cfg.uniform_updates
+def explores_uniformly(cfg: ExplorationConfig, updates: int, rng: np.random.Generator) -> bool:
+    """Whether this exploring step of a policy trained by `updates` learner updates is uniform:
+    always during the start steps, else with probability uniform_prob (rng drawn only then)."""
+    if max(updates, 0) < cfg.uniform_updates:
+        return True
+    return cfg.uniform_prob > 0.0 and bool(rng.random() < cfg.uniform_prob)
 
 
 def uniform_action(action_dim: int, rng: np.random.Generator) -> np.ndarray:

@@ -105,12 +105,13 @@ def test_sigma_anneals_with_the_loaded_policy_version() -> None:
 
 def test_uniform_start_steps_until_the_policy_has_enough_updates() -> None:
     cfg = cfg_for("cacla")
-    assert not explores_uniformly(cfg.exploration, -1)  # the paper: Gaussian from the start
+    rng = np.random.default_rng(0)
+    assert not explores_uniformly(cfg.exploration, -1, rng)  # the paper: Gaussian from the start
     cfg.exploration.uniform_updates = 100
-    assert [explores_uniformly(cfg.exploration, v) for v in (-1, 0, 99, 100)] == [
+    assert [explores_uniformly(cfg.exploration, v, rng) for v in (-1, 0, 99, 100)] == [
         True, True, True, False
     ]  # fmt: skip
-    actor, rng = ActorCore(cfg, OBS, A, SCALE), np.random.default_rng(0)
+    actor = ActorCore(cfg, OBS, A, SCALE)
     obs = episode(1).obs[0]
     mean = actor.act(obs, rng, explore=False)
     draws = np.stack([actor.act(obs, rng, explore=True) for _ in range(4000)])
@@ -121,6 +122,27 @@ def test_uniform_start_steps_until_the_policy_has_enough_updates() -> None:
     assert actor.load(replace(LearnerCore(cfg, OBS, A).policy_snapshot(), version=100))
     draws = np.stack([actor.act(obs, rng, explore=True) for _ in range(1000)])
     np.testing.assert_allclose(draws.std(0), [20 / 90, 20 / 45], rtol=0.1)  # Gaussian again
+
+
+def test_uniform_prob_makes_that_share_of_exploring_steps_uniform() -> None:
+    cfg = cfg_for("cacla")
+    rng = np.random.default_rng(0)
+    state = rng.bit_generator.state
+    assert not explores_uniformly(cfg.exploration, 5, rng)  # the paper: never uniform
+    assert rng.bit_generator.state == state  # and no draw, so the paper's runs are unchanged
+    cfg.exploration.uniform_prob = 0.3
+    share = np.mean([explores_uniformly(cfg.exploration, 5, rng) for _ in range(4000)])
+    assert share == pytest.approx(0.3, abs=0.03)
+    cfg.exploration.uniform_prob = 1.0  # every exploring step uniform, at any policy version
+    actor = ActorCore(cfg, OBS, A, SCALE)
+    assert actor.load(replace(LearnerCore(cfg, OBS, A).policy_snapshot(), version=10_000))
+    obs = episode(1).obs[0]
+    mean = actor.act(obs, rng, explore=False)
+    draws = np.stack([actor.act(obs, rng, explore=True) for _ in range(4000)])
+    np.testing.assert_allclose(draws.std(0), [1 / np.sqrt(3)] * A, rtol=0.05)  # U(−1, 1)
+    assert np.array_equal(actor.act(obs, rng, explore=False), mean)  # tests use the mean
+    with pytest.raises(ValueError, match="uniform_prob"):
+        cfg_for("cacla").exploration.model_validate({"uniform_prob": 1.5})
 
 
 def test_actor_output_init_starts_every_action_near_zero() -> None:
