@@ -19,15 +19,14 @@ from pathlib import Path
 
 import numpy as np
 
-from icac.services.config import ConfigError, load_run_config
+from icac.services.config import ConfigError, RunConfig, load_run_config
 from icac.services.metrics import read_metrics
 from icac.services.plot import metrics_file
 from icac.sim_workers.make import make_env
 
 
-def target_hits(run_dir: Path, start: int, stop: int) -> np.ndarray:
+def target_hits(run_dir: Path, cfg: RunConfig, start: int, stop: int) -> np.ndarray:
     """[trials, targets] bool: which targets each test trial in [start, stop] episodes hit."""
-    cfg = load_run_config(run_dir)
     if (cfg.env.name, cfg.env.reward) != ("reach", "sparse"):
         raise ConfigError(
             f"{run_dir} is {cfg.env.name} {cfg.env.reward}: only sparse reach returns say "
@@ -116,20 +115,26 @@ def parser() -> argparse.ArgumentParser:
 def main(argv: list[str] | None = None) -> int:
     args = parser().parse_args(argv)
     try:
-        runs = {label: target_hits(d, args.start, args.stop) for label, d in labelled(args.runs)}
+        configs = {label: (d, load_run_config(d)) for label, d in labelled(args.runs)}
+        envs = [cfg.env for _, cfg in configs.values()]
+        if any(e != envs[0] for e in envs):
+            raise ConfigError("the runs are on different envs: compare runs of one env config")
+        runs = {k: target_hits(d, cfg, args.start, args.stop) for k, (d, cfg) in configs.items()}
         if len({h.shape[1] for h in runs.values()}) != 1:
             raise ConfigError("the runs' test trials cover different numbers of targets")
-        env = make_env(load_run_config(args.runs[0]).env).unwrapped
     except ConfigError as err:
         print(f"target_success: {err}", file=sys.stderr)
         return 2
-    count = next(iter(runs.values())).shape[1]
-    positions, base = env.eval_targets.positions[:count], env.workspace.base_xy
+    env = make_env(envs[0]).unwrapped
+    try:
+        count = next(iter(runs.values())).shape[1]
+        positions, base = env.eval_targets.positions[:count], env.workspace.base_xy
+    finally:
+        env.close()
     print(target_table(runs, positions, base))
     print(f"\nby direction (left and right: more than {args.side_deg:g}° off straight ahead)\n")
     print(side_table(runs, positions, base, args.side_deg))
     print("\ntest trials per run: " + ", ".join(f"{k} {len(h)}" for k, h in runs.items()))
-    env.close()
     return 0
 
 

@@ -33,8 +33,10 @@ def sparse_run(tmp_path_factory: pytest.TempPathFactory) -> Path:
 def test_success_per_target_over_the_chosen_trials(
     load_analysis: Callable[[str], ModuleType], sparse_run: Path, capsys
 ) -> None:
+    from icac.services.config import load_run_config
+
     analysis = load_analysis("target_success")
-    hits = analysis.target_hits(sparse_run, 500, 750)
+    hits = analysis.target_hits(sparse_run, load_run_config(sparse_run), 500, 750)
     assert hits.tolist() == [[True, True, False], [False, False, True]]
     assert analysis.main(["--from", "250", "--to", "500", str(sparse_run)]) == 0
     rows = [r for r in capsys.readouterr().out.splitlines() if r.startswith("| ")][1:]
@@ -70,6 +72,8 @@ def test_runs_it_cannot_read_are_refused_with_the_reason(
     (dense / "config.json").write_text(json.dumps(cfg))
     assert main([str(dense)]) == 2
     assert "only sparse reach" in capsys.readouterr().err
+    assert main([str(sparse_run), str(dense)]) == 2
+    assert "different envs" in capsys.readouterr().err
     old = tmp_path / "old"
     shutil.copytree(sparse_run, old)
     (old / "metrics.jsonl").write_text(json.dumps({"kind": "eval", "episodes": 250}) + "\n")
