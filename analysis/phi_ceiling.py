@@ -69,10 +69,8 @@ class TargetFrames:
         """The joints that put the gripper centre on the target centre, as an action in [−1, 1].
 
         A target sampled at the rim of the workspace (its 1 mm cell counts as reachable) may lie
-        just beyond full stretch: the arm then stretches toward it (`plane_ik` clips)."""
-        rel = target - self.env.workspace.base_xy
-        q2, q3, _ = self.env.arm.plane_ik(np.asarray(np.hypot(*rel)))
-        q = np.array([np.arctan2(rel[1], rel[0]), float(q2), float(q3)])
+        just beyond full stretch: the arm then stretches toward it (`Arm.aim`)."""
+        q, _ = self.env.arm.aim(target - self.env.workspace.base_xy)
         return np.clip(q / JOINT_LIMIT, -1.0, 1.0).astype(np.float32)
 
     def success(self, actions: np.ndarray, which: Literal["test", "fit", "fresh"]) -> float:

@@ -54,13 +54,17 @@ class Arm:
         ok = (np.abs(cos_bend) <= 1.0) & (np.abs(q2) <= JOINT_LIMIT)
         return q2, q3, ok
 
-    def inverse_kinematics(self, xy: np.ndarray) -> np.ndarray | None:
-        """Joint angles reaching the target centre at ``xy`` (relative to the base), or None."""
+    def aim(self, xy: np.ndarray) -> tuple[np.ndarray, bool]:
+        """Joint angles aiming the gripper centre at ``xy`` (relative to the base), and whether
+        they reach it within the joint limits (beyond full stretch the arm stretches toward it)."""
         q1 = math.atan2(xy[1], xy[0])
         q2, q3, ok = self.plane_ik(np.asarray(math.hypot(xy[0], xy[1])))
-        if abs(q1) > JOINT_LIMIT or not ok:
-            return None
-        return np.array([q1, float(q2), float(q3)])
+        return np.array([q1, float(q2), float(q3)]), bool(ok) and abs(q1) <= JOINT_LIMIT
+
+    def inverse_kinematics(self, xy: np.ndarray) -> np.ndarray | None:
+        """Joint angles reaching the target centre at ``xy`` (relative to the base), or None."""
+        q, ok = self.aim(xy)
+        return q if ok else None
 
 
 @dataclass(frozen=True)

@@ -125,6 +125,18 @@ def test_training_targets_are_reachable_in_front_of_the_base(env: ReachEnv) -> N
         assert info["target"][0] >= 0 and np.linalg.norm(info["target"]) >= clearance
 
 
+def test_aim_stretches_toward_targets_it_cannot_reach(env: ReachEnv) -> None:
+    _, info = env.reset(seed=0)
+    q, ok = env.arm.aim(info["target"])
+    assert ok and np.array_equal(q, env.arm.inverse_kinematics(info["target"]))
+    far = np.array([0.0, 2.0 * (env.arm.upper + env.arm.fore)])  # straight left, past full stretch
+    q, ok = env.arm.aim(far)
+    assert not ok and env.arm.inverse_kinematics(far) is None
+    assert q[0] == pytest.approx(math.pi / 2) and q[2] == pytest.approx(-math.pi / 2)  # straight
+    q, ok = env.arm.aim(np.array([-0.1, 0.0]))  # behind the base: the yaw is past its limit
+    assert not ok and q[0] == pytest.approx(math.pi)
+
+
 def test_moving_to_the_target_succeeds_in_one_step(env: ReachEnv) -> None:
     for seed in range(5):
         _, info = env.reset(seed=seed)
