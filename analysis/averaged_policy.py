@@ -24,11 +24,12 @@ from typing import Any
 
 import numpy as np
 from cores import build_cores
-from in_process import add_train_arguments, train, train_config
+from in_process import add_train_arguments, train
 
 from icac.agent.actor_core import ActorCore
 from icac.agent.loop import evaluate
 from icac.agent.policy import PolicySnapshot
+from icac.services.cli_common import config_from
 from icac.services.config import ConfigError
 from icac.sim_workers.make import make_env
 
@@ -70,7 +71,7 @@ def parser() -> argparse.ArgumentParser:
 def main(argv: list[str] | None = None) -> int:
     args = parser().parse_args(argv)
     try:
-        cfg = train_config(args)
+        cfg = config_from(args, args.episodes)
         averages = [PolicyAverage(t) for t in args.tau or [0.02]]
     except (ConfigError, ValueError) as err:
         print(f"averaged_policy: {err}", file=sys.stderr)

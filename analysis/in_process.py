@@ -28,7 +28,8 @@ from variants import add_run_arguments
 from icac.agent.actor_core import ActorCore
 from icac.agent.learner_core import LearnerCore
 from icac.agent.loop import run_in_process
-from icac.services.config import ConfigError, RunConfig, build_config
+from icac.services.cli_common import config_from
+from icac.services.config import ConfigError, RunConfig
 from icac.services.metrics import MetricsLog
 from icac.services.plot import METRICS_FILES
 
@@ -64,19 +65,6 @@ def add_train_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--config", type=Path, default=None, help="JSON overrides, as icac-experiment")
 
 
-def train_config(args: argparse.Namespace) -> RunConfig:
-    """The run's config as icac-experiment builds it (preset, then --config overrides)."""
-    return build_config(
-        preset_name=args.preset,
-        env=args.env,
-        reward=args.reward,
-        algo=args.algo,
-        seed=args.seed,
-        episodes=args.episodes,
-        config_file=args.config,
-    )
-
-
 def train(
     cfg: RunConfig,
     env: gym.Env,
@@ -107,7 +95,7 @@ def parser() -> argparse.ArgumentParser:
 def main(argv: list[str] | None = None) -> int:
     args = parser().parse_args(argv)
     try:
-        cfg = train_config(args)
+        cfg = config_from(args, args.episodes)
         writer = RunWriter(args.out, cfg)
     except ConfigError as err:
         print(f"in_process: {err}", file=sys.stderr)

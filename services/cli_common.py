@@ -9,7 +9,7 @@ import threading
 from pathlib import Path
 from typing import Any
 
-from icac.services.config import ConfigError, RunConfig, build_config
+from icac.services.config import DEFAULT_RUN, ConfigError, RunConfig, build_config
 from icac.services.transport import Endpoints
 
 RUN_FLAGS = ("env", "reward", "algo", "preset", "seed")
@@ -57,7 +57,7 @@ def add_run_flags(parser: argparse.ArgumentParser, *, defaults: bool) -> None:
         metavar="FILE",
         help="JSON file overriding any field of the run config (see docs/config.md)",
     )
-    g.add_argument("--run", default="icac", help="run name: the Zenoh key prefix icac/<run>/")
+    g.add_argument("--run", default=DEFAULT_RUN, help="run name: the Zenoh key prefix icac/<run>/")
 
 
 def add_zenoh_flags(parser: argparse.ArgumentParser, *, listen_default: str | None) -> None:
@@ -105,6 +105,8 @@ def endpoints_from(args: argparse.Namespace) -> Endpoints:
 
 
 def config_from(args: argparse.Namespace, episodes: int | None) -> RunConfig:
+    """The run's config from the run flags; a parser without --run (the analysis scripts) gets
+    build_config's default run name."""
     return build_config(
         preset_name=args.preset,
         env=args.env,
@@ -112,7 +114,7 @@ def config_from(args: argparse.Namespace, episodes: int | None) -> RunConfig:
         algo=args.algo,
         seed=args.seed,
         episodes=episodes,
-        run=args.run,
+        run=getattr(args, "run", DEFAULT_RUN),
         config_file=args.config,
     )
 

@@ -83,12 +83,15 @@ class TransportConfig(BaseModel):
     max_resend_after_s: float = Field(30.0, gt=0)  # backoff cap
 
 
+DEFAULT_RUN = "icac"  # the run name, the Zenoh key prefix icac/<run>/
+
+
 class RunConfig(BaseModel):
     """Everything that defines a run; ``config.json`` in the run directory."""
 
     model_config = ConfigDict(extra="forbid")
 
-    run: str = "icac"
+    run: str = DEFAULT_RUN
     preset: PresetName = "quick"
     env: EnvConfig = EnvConfig()
     schedule: ScheduleConfig = ScheduleConfig()
@@ -114,7 +117,7 @@ def build_config(
     algo: Algo,
     seed: int,
     episodes: int | None = None,
-    run: str = "icac",
+    run: str = DEFAULT_RUN,
     config_file: Path | None = None,
 ) -> RunConfig:
     """Resolve a run's config: preset defaults, then ``--config FILE`` overrides, then flags.
