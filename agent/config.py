@@ -161,8 +161,8 @@ class ExplorationConfig(_Strict):
     sigma_start_deg to sigma_deg over the policy's first sigma_anneal_updates learner updates.
     With uniform_updates > 0, a policy with fewer learner updates than that explores with
     actions drawn uniformly over the action box instead (TD3's start steps; 0 = the paper).
-    With uniform_prob ε > 0, every other exploring step is uniform with probability ε
-    (ε-uniform exploration throughout the run; 0 = the paper).
+    With uniform_prob ε > 0, each exploring step after the start steps is uniform with
+    probability ε (ε-uniform exploration throughout the run; 0 = the paper).
     """
 
     sigma_deg: PositiveFloat = 20.0
