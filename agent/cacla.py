@@ -3,7 +3,8 @@
 One minibatch update: the target value (Eq. 6, target encoder ω' and head θV'), one Adam step on
 L_c + L_v (Eqs. 5, 6) for (ω, ω̃, θV) with PER importance weights, the CACLA actor step (Eq. 7) on
 the detached φ of the samples with δ > 0 only (δ less the annealed r_int with
-`optim.actor_delta` "extrinsic", a variant), and the soft target update.
+`optim.actor_delta` "extrinsic", and no failed start step with `optim.actor_start_steps`
+"rewarded": variants), and the soft target update.
 """
 
 from __future__ import annotations
@@ -124,14 +125,21 @@ class CaclaLearner:
         loss_c = (recon.float() - x).pow(2).flatten(1).mean(1)  # Eq. 5, mean over pixels
         return phi, loss_c, y - v.float()
 
-    def actor_step(self, phi: torch.Tensor, actions: torch.Tensor, td: torch.Tensor) -> float:
-        """Alg. 1 line 15, Eq. 7: Adam step on mean w·‖a_t − Ac(φ)‖² over samples with δ > 0.
+    def actor_step(
+        self,
+        phi: torch.Tensor,
+        actions: torch.Tensor,
+        td: torch.Tensor,
+        eligible: torch.Tensor | None = None,
+    ) -> float:
+        """Alg. 1 line 15, Eq. 7: Adam step on mean w·‖a_t − Ac(φ)‖² over samples with δ > 0
+        (and `eligible`, a bool mask, where given).
 
         w is 1 (CACLA) or CACLA+Var's ⌈δ/√var_δ⌉ (`actor_weights`). φ is detached, so the
-        encoder is fixed; with no positive δ there is no step (returns 0).
+        encoder is fixed; with no such sample there is no step (returns 0).
         """
         weights = self.actor_weights(td)
-        positive = td > 0
+        positive = td > 0 if eligible is None else (td > 0) & eligible
         if not bool(positive.any()):
             return 0.0
         with autocast(self.cfg, self.device):
@@ -148,6 +156,15 @@ class CaclaLearner:
         if self.cfg.optim.actor_delta == "total" or batch.bonuses is None:
             return td
         return td - to_device(batch.bonuses, self.device)
+
+    def actor_eligible(self, batch: Batch) -> torch.Tensor | None:
+        """The samples the actor may learn from: all (None), or with `optim.actor_start_steps`
+        "rewarded" all but the start steps' transitions with r_ext ≤ 0."""
+        if self.cfg.optim.actor_start_steps == "all" or batch.uniform is None:
+            return None
+        bonuses = 0.0 if batch.bonuses is None else batch.bonuses
+        failed_start = batch.uniform & (batch.rewards - bonuses <= 0.0)  # r_ext = r − bonus
+        return to_device(~failed_start, self.device)
 
     def actor_weights(self, td: torch.Tensor) -> torch.Tensor:
         """Eq. 4's weight per sample: 1 for "cacla"; ⌈δ/√var_δ⌉ for "cacla_var", with var_δ
@@ -174,7 +191,10 @@ class CaclaLearner:
         y = self.td_target(rewards, next_x, dones)
         phi, td, terms = self.critic_step(x, y, to_device(batch.weights, self.device))
         loss_a = self.actor_step(
-            phi, to_device(batch.actions, self.device), self.actor_td(td, batch)
+            phi,
+            to_device(batch.actions, self.device),
+            self.actor_td(td, batch),
+            self.actor_eligible(batch),
         )
         self.soft_update_targets()
         metrics = {

@@ -82,6 +82,11 @@ class OptimConfig(_Strict):
     # paper); "extrinsic", δ minus the step's own annealed r_int, so a step is not a target for
     # the actor for its novelty alone (Deep ICAC only; docs/results.md, the twelfth look)
     actor_delta: Literal["total", "extrinsic"] = "total"
+    # The start steps' transitions (exploration.uniform_updates) the actor learns from: "all"
+    # with δ > 0 (as TD3's actor sees them); "rewarded", only those with r_ext > 0 (a success on
+    # the sparse tasks), so a failed random action is never the actor's target; the critic
+    # learns from all of them either way (docs/results.md, the fifteenth look)
+    actor_start_steps: Literal["all", "rewarded"] = "all"
 
 
 class ReplayConfig(_Strict):

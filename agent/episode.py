@@ -13,6 +13,7 @@ class Episode:
 
     `terminated` is true when the last transition ended the task (success, toppled): its target
     gets no bootstrap. A truncated episode (step limit) has terminated = False.
+    `policy_version` is the version of the policy that chose every action (0: the initial one).
     """
 
     obs: np.ndarray
@@ -20,6 +21,7 @@ class Episode:
     rewards: np.ndarray
     terminated: bool
     success: bool
+    policy_version: int = 0
 
     @property
     def length(self) -> int:
@@ -50,3 +52,5 @@ class Episode:
             raise ValueError("rewards must be finite")
         if not isinstance(self.terminated, bool) or not isinstance(self.success, bool):
             raise ValueError("terminated and success must be bool")
+        if not isinstance(self.policy_version, int) or self.policy_version < 0:
+            raise ValueError(f"policy_version must be an int >= 0, got {self.policy_version!r}")

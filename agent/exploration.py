@@ -25,10 +25,16 @@ def annealed_sigma_deg(cfg: ExplorationConfig, updates: int) -> float:
     return cfg.sigma_deg + (cfg.sigma_start_deg - cfg.sigma_deg) * left
 
 
+def in_start_steps(cfg: ExplorationConfig, updates: int) -> bool:
+    """Whether a policy trained by `updates` learner updates explores only uniformly (the start
+    steps, `uniform_updates`); the learner marks such an episode's transitions by it."""
+    return max(updates, 0) < cfg.uniform_updates
+
+
 def explores_uniformly(cfg: ExplorationConfig, updates: int, rng: np.random.Generator) -> bool:
     """Whether this exploring step of a policy trained by `updates` learner updates is uniform:
     always during the start steps, else with probability uniform_prob (rng drawn only then)."""
-    if max(updates, 0) < cfg.uniform_updates:
+    if in_start_steps(cfg, updates):
         return True
     return cfg.uniform_prob > 0.0 and bool(rng.random() < cfg.uniform_prob)
 

@@ -19,6 +19,7 @@ from icac.agent.cacla import CaclaLearner
 from icac.agent.config import AgentConfig
 from icac.agent.ddpg import DDPGLearner
 from icac.agent.episode import Episode
+from icac.agent.exploration import in_start_steps
 from icac.agent.intrinsic import IntrinsicMotivation
 from icac.agent.policy import PolicySnapshot, fingerprint, snapshot_of
 from icac.agent.rate_limiter import RateLimiter
@@ -77,11 +78,15 @@ class LearnerCore:
     def store(self, scored: ScoredEpisode) -> None:
         """Alg. 1 line 12: insert (s_t, a_t, r_t, s_t+1) into the replay; count the insert.
 
-        r_t − r_ext,t (Eq. 11's annealed r_int) goes with it, for `optim.actor_delta`.
+        r_t − r_ext,t (Eq. 11's annealed r_int) goes with it, for `optim.actor_delta`, and
+        whether the episode was a start steps' one, for `optim.actor_start_steps`.
         """
         ep = scored.episode
         bonuses = scored.rewards_total - ep.rewards.astype(np.float32)
-        self.replay.add_episode(ep.obs, ep.actions, scored.rewards_total, ep.terminated, bonuses)
+        uniform = in_start_steps(self.cfg.exploration, ep.policy_version)
+        self.replay.add_episode(
+            ep.obs, ep.actions, scored.rewards_total, ep.terminated, bonuses, uniform
+        )
         self.limiter.record_insert(ep.length)
 
     def ingest(self, episode: Episode) -> ScoredEpisode:

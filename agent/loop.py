@@ -44,6 +44,7 @@ def rollout(
         rewards=np.asarray(rewards, dtype=np.float32),
         terminated=bool(terminated),
         success=success,
+        policy_version=max(actor.version, 0),
     )
 
 

@@ -163,6 +163,7 @@ class Batch:
     next_obs: np.ndarray  # uint8 [B, H, W, C]
     dones: np.ndarray  # float32 [B]
     bonuses: np.ndarray | None = None  # float32 [B], Eq. 11's r_int term inside rewards (None: 0)
+    uniform: np.ndarray | None = None  # bool [B], the action was a start step's (None: none was)
 
 
 class ReplayBuffer:
@@ -203,6 +204,7 @@ class ReplayBuffer:
         self._rewards = np.zeros(capacity, dtype=np.float32)
         self._bonuses = np.zeros(capacity, dtype=np.float32)
         self._dones = np.zeros(capacity, dtype=np.float32)
+        self._uniform = np.zeros(capacity, dtype=bool)
 
     def __len__(self) -> int:
         """Number of sampleable transitions."""
@@ -212,6 +214,7 @@ class ReplayBuffer:
     def nbytes(self) -> int:
         """Bytes of all preallocated arrays (frames, transitions and priority trees)."""
         arrays = (self._frames, self._actions, self._rewards, self._bonuses, self._dones)
+        arrays += (self._uniform,)
         return sum(a.nbytes for a in arrays) + self.sampler.nbytes
 
     def add_episode(
@@ -221,10 +224,12 @@ class ReplayBuffer:
         rewards: np.ndarray,
         terminated: bool,
         bonuses: np.ndarray | None = None,
+        uniform: bool = False,
     ) -> np.ndarray:
         """Store an episode: obs uint8 [T+1, H, W, C], actions [T, A], rewards [T].
 
-        bonuses [T] is the part of each reward that is Eq. 11's annealed r_int (zeros if None).
+        bonuses [T] is the part of each reward that is Eq. 11's annealed r_int (zeros if None);
+        `uniform` marks every transition as a start step's (its action drawn uniformly).
         done = 1 only on the last transition and only if the episode terminated (a truncated
         episode bootstraps from its last frame). Returns the T transition slots.
         """
@@ -239,6 +244,8 @@ class ReplayBuffer:
         self._bonuses[transitions] = bonuses
         self._dones[transitions] = 0.0
         self._dones[transitions[-1]] = float(bool(terminated))
+        self._uniform[slots] = False
+        self._uniform[transitions] = bool(uniform)
         self._actions[last] = 0.0
         self._rewards[last] = 0.0
         self._bonuses[last] = 0.0
@@ -258,6 +265,7 @@ class ReplayBuffer:
             next_obs=self._frames[(indices + 1) % self.capacity],
             dones=self._dones[indices],
             bonuses=self._bonuses[indices],
+            uniform=self._uniform[indices],
         )
 
     def update_priorities(self, indices: np.ndarray, td_errors: np.ndarray) -> None:

@@ -225,7 +225,12 @@ class LearnerService:
             return None
         # validate_episode returns read-only views of the message; torch wants writable arrays
         episode = Episode(
-            obs.copy(), actions.copy(), rewards.copy(), bool(msg.terminated), bool(msg.success)
+            obs.copy(),
+            actions.copy(),
+            rewards.copy(),
+            bool(msg.terminated),
+            bool(msg.success),
+            msg.policy_version,
         )
         return _Pending(msg, episode)
 
@@ -534,5 +539,6 @@ def _scored_from_record(record: LoggedEpisode) -> ScoredEpisode:
         msg.rewards.to_numpy().copy(),
         bool(msg.terminated),
         bool(msg.success),
+        msg.policy_version,
     )
     return ScoredEpisode(episode, record.rewards_int.to_numpy(), record.rewards_total.to_numpy())

@@ -261,3 +261,35 @@ def test_data_mean_output_bias_is_set_before_the_first_step_only() -> None:
             bias.zero_()
         learner.update(b)
         assert bias.detach().abs().max().item() <= 1.5 * lr  # not set again
+
+
+def test_rewarded_start_steps_keep_failed_uniform_actions_out_of_the_actor_step() -> None:
+    """With actor_start_steps "rewarded" a start step is an actor target only with r_ext > 0;
+    the critic's step is the same either way."""
+    torch.manual_seed(0)
+    batch = dataclasses.replace(
+        make_batch(6),
+        rewards=np.array([1.0, 0.5, 0.0, 0.3, 1.2, -0.4], np.float32),
+        bonuses=np.array([0.0, 0.5, 0.0, 0.0, 0.2, 0.0], np.float32),  # r_ext 1, 0, 0, .3, 1, −.4
+        uniform=np.array([True, True, True, False, True, False]),
+    )
+    rewarded, paper = CaclaLearner(tiny_cfg(), OBS, A), CaclaLearner(tiny_cfg(), OBS, A)
+    rewarded.cfg.optim.actor_start_steps = "rewarded"
+    rewarded.load_state_dict(paper.state_dict())
+    assert torch.equal(rewarded.actor_eligible(batch), torch.tensor([1, 0, 0, 1, 1, 1]).bool())
+    assert paper.actor_eligible(batch) is None  # the paper: every sample with δ > 0
+    assert rewarded.actor_eligible(dataclasses.replace(batch, uniform=None)) is None
+    phi, actions = torch.rand(6, 16), torch.from_numpy(batch.actions)
+    td = torch.tensor([0.5, 2.0, 1.0, -0.3, 0.7, 0.2])
+    masked, alone = copy.deepcopy(rewarded), copy.deepcopy(rewarded)
+    masked.actor_step(phi, actions, td, rewarded.actor_eligible(batch))
+    chosen = torch.tensor([0, 4, 5])  # δ > 0 and eligible
+    alone.actor_step(phi[chosen], actions[chosen], td[chosen])
+    for p_masked, p_alone in zip(masked.actor.parameters(), alone.actor.parameters(), strict=True):
+        assert torch.allclose(p_masked, p_alone)
+    before = params(rewarded.actor)
+    rewarded.update(dataclasses.replace(batch, uniform=np.ones(6, bool)))
+    paper.update(dataclasses.replace(batch, uniform=np.ones(6, bool)))
+    assert same(params(rewarded.value), params(paper.value))  # the critic learns from all
+    assert not same(params(rewarded.actor), params(paper.actor))
+    assert not same(params(rewarded.actor), before)  # rewarded start steps still move it

@@ -18,8 +18,10 @@ from icac.agent.exploration import (
     sigma_in_action_units,
 )
 from icac.agent.learner_core import LearnerCore
+from icac.agent.loop import rollout
 from icac.agent.policy import PolicyMismatch
 from icac.agent.presets import preset
+from icac.sim_workers.dot import DotEnv
 
 OBS = (12, 12, 3)
 A = 2
@@ -57,6 +59,8 @@ def test_episode_validate_names_the_bad_field() -> None:
         Episode(ep.obs, ep.actions * 3, ep.rewards, False, False).validate(OBS, A)
     with pytest.raises(ValueError, match="rewards"):
         Episode(ep.obs, ep.actions, ep.rewards[:2], False, False).validate(OBS, A)
+    with pytest.raises(ValueError, match="policy_version"):
+        replace(ep, policy_version=-1).validate(OBS, A)
 
 
 def test_sigma_in_action_units_and_clipping() -> None:
@@ -217,6 +221,32 @@ def test_store_keeps_eq11s_intrinsic_term_beside_each_reward() -> None:
     expected = scored.rewards_total[step] - scored.episode.rewards[step]
     np.testing.assert_allclose(batch.bonuses, expected, rtol=1e-6)
     assert batch.bonuses.any()  # icac's r_int is not all zero (the test above)
+
+
+def test_store_marks_the_start_steps_episodes_by_their_policy_version() -> None:
+    cfg = cfg_for("cacla")
+    cfg.exploration.uniform_updates = 100
+    core = LearnerCore(cfg, OBS, A)
+    core.ingest(replace(episode(3), policy_version=99))  # slots 0-4: a start steps' episode
+    core.ingest(replace(episode(4), policy_version=100))  # slots 6-10: the Gaussian's
+    batch = core.replay.sample(64, beta=1.0, rng=np.random.default_rng(0))
+    np.testing.assert_array_equal(batch.uniform, batch.indices < 5)
+    assert batch.uniform.any() and not batch.uniform.all()
+    paper = LearnerCore(cfg_for("cacla"), OBS, A)  # no start steps: nothing is marked
+    paper.ingest(replace(episode(3), policy_version=0))
+    assert not paper.replay.sample(16, beta=1.0, rng=np.random.default_rng(0)).uniform.any()
+
+
+def test_rollout_records_the_version_of_the_policy_that_acted() -> None:
+    env = DotEnv()
+    cfg = preset("tiny", "dot")
+    learner = LearnerCore(cfg, env.observation_space.shape, 2)
+    actor = ActorCore(cfg, env.observation_space.shape, 2, env.action_scale_deg)
+    rng = np.random.default_rng(0)
+    assert rollout(env, actor, rng, explore=True, seed=0).policy_version == 0  # initial: −1
+    learner.updates = 7
+    actor.load(learner.policy_snapshot())
+    assert rollout(env, actor, rng, explore=True).policy_version == 7
 
 
 def test_rate_limited_training_schedule() -> None:

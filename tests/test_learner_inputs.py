@@ -26,10 +26,12 @@ OBS = CONFIG.obs_shape
 
 
 @contextmanager
-def running_learner(cfg: RunConfig, run_dir: Path, endpoint: str) -> Iterator[LearnerService]:
+def running_learner(
+    cfg: RunConfig, run_dir: Path, endpoint: str, resume: bool = False
+) -> Iterator[LearnerService]:
     """A LearnerService looping in a thread on its own listening session; stopped and closed."""
     session = open_session(Endpoints(listen=(endpoint,)))
-    service = LearnerService(cfg, run_dir, session)
+    service = LearnerService(cfg, run_dir, session, resume=resume)
     stop = threading.Event()
     thread = threading.Thread(target=service.run, args=(stop.is_set,), daemon=True)
     thread.start()
@@ -170,6 +172,34 @@ def test_an_episode_the_learner_cannot_store_yet_is_held_then_stored(tmp_path, e
         statuses = [a.status for a in acks.got if a.seq == 1]
         assert statuses[0] == "held" and statuses[-1] == "stored"
         assert service.core.updates >= 60  # it trained what it owed before storing seq 1
+
+
+def test_start_steps_episodes_are_marked_by_their_policy_version_live_and_on_resume(
+    tmp_path, endpoint, worker
+):
+    cfg = CONFIG.model_copy(deep=True)
+    cfg.agent.exploration.uniform_updates = 5
+    cfg.agent.rate.min_size = 1000  # no training: the replay holds what arrived, unsampled
+    run_dir = tmp_path / "run"
+
+    def marked(service: LearnerService) -> np.ndarray:
+        batch = service.core.replay.sample(64, beta=1.0, rng=np.random.default_rng(0))
+        return np.stack([batch.indices, batch.uniform])
+
+    with running_learner(cfg, run_dir, endpoint) as service:
+        keys = Keys("icac")
+        _hello(worker, keys)
+        acks = _Acks(worker, keys)
+        worker.put(keys.episode("w9"), encode(_episode(0, policy_version=4)), **RELIABLE)
+        acks.wait(1)  # slots 0-2: a start steps' episode; slots 4-6: the Gaussian's
+        worker.put(keys.episode("w9"), encode(_episode(1, policy_version=5)), **RELIABLE)
+        acks.wait(2)
+        live = marked(service)
+    np.testing.assert_array_equal(live[1], live[0] < 3)
+    assert live[1].any() and not live[1].all()
+    with running_learner(cfg, run_dir, endpoint, resume=True) as resumed:  # from the log
+        assert resumed.stored_episodes == 2
+        np.testing.assert_array_equal(marked(resumed), live)
 
 
 def test_random_bytes_on_every_key_leave_the_learner_healthy(learner, worker):

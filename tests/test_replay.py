@@ -142,6 +142,19 @@ def test_sampled_frames_are_the_episode_states() -> None:
     assert not last_frames & set(batch.obs[:, 0, 0, 0].tolist())  # final frames are not transitions
 
 
+def test_start_step_marks_follow_their_episode_and_are_cleared_on_overwrite() -> None:
+    buffer = ReplayBuffer(capacity=10, obs_shape=OBS_SHAPE, action_dim=2)
+    buffer.add_episode(*_episode(0, 4), terminated=False, uniform=True)
+    buffer.add_episode(*_episode(50, 4), terminated=False)
+    batch = buffer.sample(128, beta=0.4, rng=np.random.default_rng(2))
+    np.testing.assert_array_equal(batch.uniform, batch.actions[:, 0] < 50)
+    assert batch.uniform.dtype == bool and batch.uniform.any() and not batch.uniform.all()
+    buffer.add_episode(*_episode(100, 4), terminated=False)  # slots 0-4 again: the first episode
+    batch = buffer.sample(128, beta=0.4, rng=np.random.default_rng(3))
+    assert set(batch.actions[:, 0].tolist()) == {50, 51, 52, 53, 100, 101, 102, 103}
+    assert not batch.uniform.any()
+
+
 def test_dones_only_on_terminated_last_transition() -> None:
     buffer = ReplayBuffer(capacity=16, obs_shape=OBS_SHAPE, action_dim=2)
     buffer.add_episode(*_episode(0, 3), terminated=True)
