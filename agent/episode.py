@@ -52,5 +52,6 @@ class Episode:
             raise ValueError("rewards must be finite")
         if not isinstance(self.terminated, bool) or not isinstance(self.success, bool):
             raise ValueError("terminated and success must be bool")
-        if not isinstance(self.policy_version, int) or self.policy_version < 0:
-            raise ValueError(f"policy_version must be an int >= 0, got {self.policy_version!r}")
+        version = self.policy_version
+        if not isinstance(version, int) or isinstance(version, bool) or version < 0:
+            raise ValueError(f"policy_version must be an int >= 0, got {version!r}")

@@ -213,8 +213,14 @@ class ReplayBuffer:
     @property
     def nbytes(self) -> int:
         """Bytes of all preallocated arrays (frames, transitions and priority trees)."""
-        arrays = (self._frames, self._actions, self._rewards, self._bonuses, self._dones)
-        arrays += (self._uniform,)
+        arrays = (
+            self._frames,
+            self._actions,
+            self._rewards,
+            self._bonuses,
+            self._dones,
+            self._uniform,
+        )
         return sum(a.nbytes for a in arrays) + self.sampler.nbytes
 
     def add_episode(
@@ -244,12 +250,12 @@ class ReplayBuffer:
         self._bonuses[transitions] = bonuses
         self._dones[transitions] = 0.0
         self._dones[transitions[-1]] = float(bool(terminated))
-        self._uniform[slots] = False
         self._uniform[transitions] = bool(uniform)
         self._actions[last] = 0.0
         self._rewards[last] = 0.0
         self._bonuses[last] = 0.0
         self._dones[last] = 0.0
+        self._uniform[last] = False
         self.sampler.disable(last)
         return transitions
 
