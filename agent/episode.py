@@ -28,6 +28,11 @@ class Episode:
         """Number of transitions T."""
         return int(self.actions.shape[0])
 
+    def action_at_bound(self, bound: float = 0.99) -> float:
+        """Share of action components at the edge of the range (|a| ≥ bound): how far a tanh
+        actor (DDPG's above all) and its clipped exploration push into the joint limits."""
+        return float(np.mean(np.abs(self.actions) >= bound))
+
     def validate(self, obs_shape: tuple[int, int, int], action_dim: int) -> None:
         """Raise ValueError naming the first field that does not fit (untrusted input)."""
         if self.obs.dtype != np.uint8 or self.obs.ndim != 4 or self.obs.shape[1:] != obs_shape:

@@ -117,6 +117,7 @@ def run_in_process(
             "return_int": float(scored.rewards_int.sum()),
             "length": episode.length,
             "success": episode.success,
+            "action_at_bound": episode.action_at_bound(),
             "updates": learner.updates,
             **metrics,
         }

@@ -257,6 +257,7 @@ class LearnerService:
             return_total=float(scored.rewards_total.sum()),
             steps=pending.episode.length,
             success=bool(msg.success),
+            action_at_bound=pending.episode.action_at_bound(),
             itm_nodes=self._itm_nodes(),
         )
         for observer in self.observers:

@@ -63,6 +63,12 @@ def test_episode_validate_names_the_bad_field() -> None:
         replace(ep, policy_version=-1).validate(OBS, A)
 
 
+def test_action_at_bound_is_the_share_of_components_at_the_range_edge() -> None:
+    ep = replace(episode(0, steps=2), actions=np.array([[1.0, 0.2], [-0.995, 0.98]], np.float32))
+    assert ep.action_at_bound() == 0.5
+    assert ep.action_at_bound(bound=0.9) == 0.75
+
+
 def test_sigma_in_action_units_and_clipping() -> None:
     sigma = sigma_in_action_units(20.0, SCALE)
     np.testing.assert_allclose(sigma, [20 / 90, 20 / 45], rtol=1e-6)

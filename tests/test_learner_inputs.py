@@ -101,13 +101,15 @@ def test_a_duplicate_episode_is_acked_but_stored_once(learner, worker):
     welcome = _hello(worker, keys)
     assert welcome.next_seq == 0 and welcome.run == "icac"
     acks = _Acks(worker, keys)
-    payload = encode(_episode(0))
+    at_bound = np.array([[1.0, 0.0], [0.0, -1.0], [0.5, 0.5]], np.float32)  # 2 of 6 at ±1
+    payload = encode(_episode(0, actions=Array.from_numpy(at_bound)))
     worker.put(keys.episode("w9"), payload)
     acks.wait(1)
     worker.put(keys.episode("w9"), payload)
     got = acks.wait(2)
     assert [(a.seq, a.status) for a in got] == [(0, "stored"), (0, "duplicate")]
-    assert len(metrics(learner.run_dir, "episode")) == 1
+    (line,) = metrics(learner.run_dir, "episode")
+    assert line["action_at_bound"] == pytest.approx(2 / 6)
     assert learner.stored_episodes == 1
     assert _hello(worker, keys).next_seq == 1  # a restarted worker continues after seq 0
 

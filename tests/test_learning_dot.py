@@ -80,6 +80,8 @@ def test_in_process_hook_sees_every_record_as_it_is_made() -> None:
     kinds = [(kind, episode) for kind, episode, _ in seen]
     assert kinds == [("episode", 1), ("episode", 2), ("episode", 3), ("eval", 3),
                      ("episode", 4), ("episode", 5), ("episode", 6), ("eval", 6)]  # fmt: skip
+    shares = [r["action_at_bound"] for r in records if r["kind"] == "episode"]
+    assert len(shares) == 6 and all(0.0 <= x <= 1.0 for x in shares)
 
 
 def train_and_test(algo: str, mode: str, seed: int) -> list[float]:
