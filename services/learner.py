@@ -215,7 +215,7 @@ class LearnerService:
             raise DecodeError(RejectReason.OVERSIZE, f"{len(payload)} bytes")
         msg = decode(payload.to_bytes(), EpisodeMsg)
         validate_key(self.keys, key, "episode", msg.worker_id)
-        obs, actions, rewards = validate_episode(msg, self.spec)
+        _, _, rewards = validate_episode(msg, self.spec)
         if self.seqs.is_stored(msg.worker_id, msg.seq):
             self._ack(msg, "duplicate")
             return None
@@ -223,16 +223,7 @@ class LearnerService:
             self._ack(msg, "held")  # the worker keeps it and backs off its resends
         if self._is_pending(msg):
             return None
-        # validate_episode returns read-only views of the message; torch wants writable arrays
-        episode = Episode(
-            obs.copy(),
-            actions.copy(),
-            rewards.copy(),
-            bool(msg.terminated),
-            bool(msg.success),
-            msg.policy_version,
-        )
-        return _Pending(msg, episode)
+        return _Pending(msg, _episode_of(msg))
 
     def _is_pending(self, msg: EpisodeMsg) -> bool:
         return any(p.msg.worker_id == msg.worker_id and p.msg.seq == msg.seq for p in self.pending)
@@ -532,9 +523,10 @@ def _eval_request(trial: EvalTrial, worker: str) -> EvalRequestMsg:
     )
 
 
-def _scored_from_record(record: LoggedEpisode) -> ScoredEpisode:
-    msg = record.episode
-    episode = Episode(
+def _episode_of(msg: EpisodeMsg) -> Episode:
+    """The episode a (validated) message carries, in writable arrays: the message's arrays are
+    read-only views of its bytes, and torch wants writable ones."""
+    return Episode(
         msg.obs.to_numpy().copy(),
         msg.actions.to_numpy().copy(),
         msg.rewards.to_numpy().copy(),
@@ -542,4 +534,8 @@ def _scored_from_record(record: LoggedEpisode) -> ScoredEpisode:
         bool(msg.success),
         msg.policy_version,
     )
+
+
+def _scored_from_record(record: LoggedEpisode) -> ScoredEpisode:
+    episode = _episode_of(record.episode)
     return ScoredEpisode(episode, record.rewards_int.to_numpy(), record.rewards_total.to_numpy())
