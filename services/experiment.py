@@ -1,21 +1,32 @@
 """``icac-experiment``: the paper's protocol over a grid of algorithm × reward × seed.
 
-Each cell is one run of the real distributed system (``icac-run``: a learner and N sim workers)
-in its own directory ``OUT/<env>-<reward>-<algo>-s<seed>``. A finished cell (its learner wrote the
-``finished`` event) is skipped, a started one is resumed, so the command can be stopped and run
-again. At the end ``icac-plot`` draws the learning curves and prints the Table 2 statistics.
+Each cell is one run of the real distributed system (``icac-run``, a child process: a learner and
+N sim workers) in its own directory ``OUT/<env>-<reward>-<algo>-s<seed>``. A finished cell (its
+learner wrote the ``finished`` event) is skipped, a started one is resumed, so the command can be
+stopped and run again. ``--jobs`` cells run at a time; a cell is claimed by a lock file in its
+directory, so copies of the command on one grid share it out. At the end ``icac-plot`` draws the
+learning curves and prints the Table 2 statistics.
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
 import itertools
+import os
+import signal
+import subprocess
 import sys
 import time
+from collections import deque
+from dataclasses import dataclass, field
 from pathlib import Path
 
-from icac.services import launcher, plot
+from icac.services import launcher, plot, run_lock
+from icac.services.cli_common import StopFlag
 from icac.services.metrics import read_metrics
+
+CLAIM_NAME = "experiment.lock"
 
 
 def parser() -> argparse.ArgumentParser:
@@ -39,6 +50,22 @@ def parser() -> argparse.ArgumentParser:
         help="training episodes per run (default: %(default)s, as the paper)",
     )
     p.add_argument("--workers", type=int, default=2, help="sim workers per run")
+    p.add_argument(
+        "--jobs",
+        type=int,
+        default=1,
+        help="cells run at a time (default: %(default)s); with more than one, each run's own "
+        "progress lines go to RUN_DIR/logs/icac-run.log and a summary of the running cells is "
+        "printed every --progress-every seconds. Several copies of the same command can also "
+        "share a grid: a cell one of them runs is skipped by the others",
+    )
+    p.add_argument(
+        "--progress-every",
+        type=float,
+        default=60.0,
+        metavar="S",
+        help="seconds between the running cells' summaries with --jobs > 1 (default: %(default)s)",
+    )
     p.add_argument("--preset", choices=["paper", "quick", "tiny"], default="quick")
     p.add_argument(
         "--config",
@@ -69,39 +96,156 @@ def finished(run_dir: Path) -> bool:
     return any(r.get("kind") == "event" and r.get("what") == "finished" for r in read_metrics(path))
 
 
+@dataclass
+class Cell:
+    """One grid cell: its run directory and, once started, its ``icac-run`` process."""
+
+    label: str
+    run_dir: Path
+    reward: str
+    algo: str
+    seed: int
+    claim: contextlib.ExitStack = field(default_factory=contextlib.ExitStack)
+    proc: subprocess.Popen | None = None
+    started: float = 0.0
+    progress: launcher.Progress = field(default_factory=launcher.Progress)
+
+
+def launcher_argv(args: argparse.Namespace, cell: Cell, resume: bool) -> list[str]:
+    return [
+        "--run-dir", str(cell.run_dir), "--env", args.env, "--reward", cell.reward,
+        "--algo", cell.algo, "--seed", str(cell.seed), "--preset", args.preset,
+        "--episodes", str(args.episodes),
+        "--workers", str(args.workers), "--rerun", "off",
+        *(["--config", str(args.config)] if args.config else []),
+        *(["--resume"] if resume else []),
+    ]  # fmt: skip
+
+
+def start(cell: Cell, args: argparse.Namespace) -> bool:
+    """Claim the cell and start its ``icac-run``; False (and a note) when another process has it.
+
+    With --jobs > 1 the run's own progress lines go to RUN_DIR/logs/icac-run.log, not the terminal.
+    """
+    try:
+        cell.claim.enter_context(run_lock.hold(cell.run_dir, wait_s=0.0, name=CLAIM_NAME))
+        run_lock.check_free(cell.run_dir)  # a learner started by hand (icac-run --resume)
+    except run_lock.RunDirInUse as err:
+        cell.claim.close()
+        who = f"pid {err.pid}" if err.pid >= 0 else "another process"
+        print(f"icac-experiment: {cell.label}: in use by {who}, skipped", flush=True)
+        return False
+    if finished(cell.run_dir):  # another icac-experiment finished it meanwhile
+        cell.claim.close()
+        print(f"icac-experiment: {cell.label}: finished earlier, skipped", flush=True)
+        return False
+    resume = (cell.run_dir / "config.json").exists()
+    print(f"icac-experiment: {cell.label}: {'resuming' if resume else 'starting'}", flush=True)
+    quiet, out = args.jobs > 1, None
+    if quiet:
+        (cell.run_dir / "logs").mkdir(parents=True, exist_ok=True)
+        out = cell.claim.enter_context((cell.run_dir / "logs" / "icac-run.log").open("ab"))
+    cell.proc = subprocess.Popen(
+        [sys.executable, "-m", "icac.services.launcher", *launcher_argv(args, cell, resume)],
+        stdout=out,
+        stderr=subprocess.STDOUT if quiet else None,
+        env={**os.environ, "PYTHONUNBUFFERED": "1"},
+    )
+    cell.started = time.monotonic()
+    return True
+
+
+def progress_lines(running: list[Cell], episodes: int) -> list[str]:
+    lines = []
+    for cell in running:
+        cell.progress.read(cell.run_dir / "metrics.jsonl")
+        lines.append(
+            f"  {cell.run_dir.name} "
+            + cell.progress.line(time.monotonic() - cell.started, episodes)
+        )
+    return lines
+
+
 def main(argv: list[str] | None = None) -> int:
     args = parser().parse_args(argv)
-    cells = list(itertools.product(args.rewards, args.algos, args.seeds))
+    if args.jobs < 1 or args.workers < 1 or args.episodes < 1:
+        print(
+            "icac-experiment: --jobs, --workers and --episodes must be at least 1", file=sys.stderr
+        )
+        return 2
+    grid = list(itertools.product(args.rewards, args.algos, args.seeds))
     args.out.mkdir(parents=True, exist_ok=True)
-    run_dirs = []
-    for n, (reward, algo, seed) in enumerate(cells, 1):
+    run_dirs, queue = [], deque()
+    for n, (reward, algo, seed) in enumerate(grid, 1):
         run_dir = cell_dir(args.out, args.env, reward, algo, seed)
         run_dirs.append(run_dir)
-        label = f"[{n}/{len(cells)}] {run_dir.name}"
+        label = f"[{n}/{len(grid)}] {run_dir.name}"
         if finished(run_dir):
             print(f"icac-experiment: {label}: finished earlier, skipped")
-            continue
-        resume = (run_dir / "config.json").exists()
-        print(f"icac-experiment: {label}: {'resuming' if resume else 'starting'}", flush=True)
-        run_argv = [
-            "--run-dir", str(run_dir), "--env", args.env, "--reward", reward, "--algo", algo,
-            "--seed", str(seed), "--preset", args.preset, "--episodes", str(args.episodes),
-            "--workers", str(args.workers), "--rerun", "off",
-            *(["--config", str(args.config)] if args.config else []),
-            *(["--resume"] if resume else []),
-        ]  # fmt: skip
-        started = time.monotonic()
-        code = launcher.main(run_argv)
-        if code != 0:
-            print(
-                f"icac-experiment: {label} ended with {code}; run the same command to resume",
-                file=sys.stderr,
-            )
-            return code
-        print(f"icac-experiment: {label}: done in {time.monotonic() - started:.0f} s", flush=True)
-    return plot.main(
-        [*map(str, run_dirs), "-o", str(args.plot or args.out / "learning_curves.png")]
-    )
+        else:
+            queue.append(Cell(label, run_dir, reward, algo, seed))
+    stop = StopFlag().install()
+    running: list[Cell] = []
+    failed: list[tuple[Cell, int]] = []
+    skipped, signalled = 0, False
+    last_progress = time.monotonic()
+    while queue or running:
+        while queue and len(running) < args.jobs and not stop() and not failed:
+            cell = queue.popleft()
+            if start(cell, args):
+                running.append(cell)
+            else:
+                skipped += not finished(cell.run_dir)
+        if stop() or failed:
+            queue.clear()
+        time.sleep(0.2)
+        for cell in [c for c in running if c.proc.poll() is not None]:
+            running.remove(cell)
+            cell.claim.close()
+            code = cell.proc.returncode
+            took = time.monotonic() - cell.started
+            if code == 0:
+                print(f"icac-experiment: {cell.label}: done in {took:.0f} s", flush=True)
+            elif not stop():
+                failed.append((cell, code))
+                print(
+                    f"icac-experiment: {cell.label} ended with {code} after {took:.0f} s; "
+                    f"see {cell.run_dir / 'logs'}",
+                    file=sys.stderr,
+                    flush=True,
+                )
+        if stop() and not signalled:  # a Ctrl-C reached the launchers already, a kill did not
+            for cell in running:
+                cell.proc.send_signal(signal.SIGTERM)
+            signalled = True
+        elif (
+            not stop()
+            and args.jobs > 1
+            and time.monotonic() - last_progress >= args.progress_every
+            and running
+        ):
+            print("\n".join(progress_lines(running, args.episodes)), flush=True)
+            last_progress = time.monotonic()
+    if stop():
+        print("icac-experiment: stopped by signal; run the same command to resume", flush=True)
+        return 130
+    if failed:
+        print(
+            "icac-experiment: run the same command to resume the cells that did not finish",
+            file=sys.stderr,
+        )
+        return failed[0][1]
+    if skipped:
+        print(
+            f"icac-experiment: {skipped} cell(s) in use by another process were skipped; "
+            "run this command again when they are done for the whole grid",
+            flush=True,
+        )
+    started = [d for d in run_dirs if (d / "metrics.jsonl").exists()]
+    if not started:
+        print("icac-experiment: no cell has metrics yet; nothing to plot", flush=True)
+        return 0
+    return plot.main([*map(str, started), "-o", str(args.plot or args.out / "learning_curves.png")])
 
 
 if __name__ == "__main__":

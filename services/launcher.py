@@ -22,6 +22,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import IO
 
+from icac.services import run_lock
 from icac.services.cli_common import RUN_FLAGS, StopFlag, add_run_flags, config_from
 from icac.services.config import ConfigError
 from icac.services.recording_setup import (
@@ -199,6 +200,7 @@ def main(argv: list[str] | None = None) -> int:
         )
         return 2
     try:
+        run_lock.check_free(run_dir)
         rerun_target, recording_id = learner_rerun(args, run_dir)
         views = [  # each worker's --rerun flags
             worker_view_argv(rerun_target, recording_id, run_dir, f"sim-{i}")

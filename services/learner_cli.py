@@ -7,6 +7,7 @@ import logging
 import sys
 from pathlib import Path
 
+from icac.services import run_lock
 from icac.services.cli_common import (
     StopFlag,
     add_run_flags,
@@ -18,7 +19,12 @@ from icac.services.cli_common import (
     setup_logging,
 )
 from icac.services.config import ConfigError, RunConfig, load_run_config
-from icac.services.recording_setup import add_learner_rerun_flags, learner_rerun, recorder_options
+from icac.services.recording_setup import (
+    RerunTarget,
+    add_learner_rerun_flags,
+    learner_rerun,
+    recorder_options,
+)
 from icac.services.transport import open_session
 
 log = logging.getLogger("icac.learner")
@@ -77,7 +83,18 @@ def main(argv: list[str] | None = None) -> int:
     except ConfigError as err:
         print(f"icac-learner: {err}", file=sys.stderr)
         return 2
-    args.run_dir.mkdir(parents=True, exist_ok=True)
+    try:
+        with run_lock.hold(args.run_dir):
+            return serve(args, cfg, rerun_target, recording_id)
+    except run_lock.RunDirInUse as err:
+        print(f"icac-learner: {err}", file=sys.stderr)
+        return 2
+
+
+def serve(
+    args: argparse.Namespace, cfg: RunConfig, rerun_target: RerunTarget, recording_id: str
+) -> int:
+    """Write config.json and run the learner service until its budget is done or a signal."""
     (args.run_dir / "config.json").write_text(cfg.to_json())
     stop = StopFlag().install()
     from icac.services.learner import LearnerService  # torch import after argument errors
