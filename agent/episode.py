@@ -33,6 +33,10 @@ class Episode:
         actor (DDPG's above all) and its clipped exploration push into the joint limits."""
         return float(np.mean(np.abs(self.actions) >= bound))
 
+    def joints_at_bound(self, bound: float = 0.99) -> list[float]:
+        """``action_at_bound`` per action component (joint): which joints sit at their limits."""
+        return [float(x) for x in np.mean(np.abs(self.actions) >= bound, axis=0)]
+
     def validate(self, obs_shape: tuple[int, int, int], action_dim: int) -> None:
         """Raise ValueError naming the first field that does not fit (untrusted input)."""
         if self.obs.dtype != np.uint8 or self.obs.ndim != 4 or self.obs.shape[1:] != obs_shape:

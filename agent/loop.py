@@ -118,6 +118,7 @@ def run_in_process(
             "length": episode.length,
             "success": episode.success,
             "action_at_bound": episode.action_at_bound(),
+            "joints_at_bound": episode.joints_at_bound(),
             "updates": learner.updates,
             **metrics,
         }

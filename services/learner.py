@@ -249,6 +249,7 @@ class LearnerService:
             steps=pending.episode.length,
             success=bool(msg.success),
             action_at_bound=pending.episode.action_at_bound(),
+            joints_at_bound=pending.episode.joints_at_bound(),
             itm_nodes=self._itm_nodes(),
         )
         for observer in self.observers:

@@ -67,6 +67,8 @@ def test_action_at_bound_is_the_share_of_components_at_the_range_edge() -> None:
     ep = replace(episode(0, steps=2), actions=np.array([[1.0, 0.2], [-0.995, 0.98]], np.float32))
     assert ep.action_at_bound() == 0.5
     assert ep.action_at_bound(bound=0.9) == 0.75
+    assert ep.joints_at_bound() == [1.0, 0.0]  # per joint: which ones sit at the limit
+    assert ep.joints_at_bound(bound=0.9) == [1.0, 0.5]
 
 
 def test_sigma_in_action_units_and_clipping() -> None:

@@ -82,6 +82,9 @@ def test_in_process_hook_sees_every_record_as_it_is_made() -> None:
                      ("episode", 4), ("episode", 5), ("episode", 6), ("eval", 6)]  # fmt: skip
     shares = [r["action_at_bound"] for r in records if r["kind"] == "episode"]
     assert len(shares) == 6 and all(0.0 <= x <= 1.0 for x in shares)
+    per_joint = [r["joints_at_bound"] for r in records if r["kind"] == "episode"]
+    assert [len(j) for j in per_joint] == [2] * 6
+    assert [sum(j) / 2 for j in per_joint] == pytest.approx(shares)
 
 
 def train_and_test(algo: str, mode: str, seed: int) -> list[float]:
