@@ -166,6 +166,49 @@ def progress_lines(running: list[Cell], episodes: int) -> list[str]:
     return lines
 
 
+def run_cells(
+    queue: deque[Cell], args: argparse.Namespace, stop: StopFlag
+) -> tuple[list[tuple[Cell, int]], int]:
+    """Run the queued cells, --jobs at a time, until done, a failure or a signal; the failed
+    cells with their exit codes, and how many cells another process held."""
+    running: list[Cell] = []
+    failed: list[tuple[Cell, int]] = []
+    skipped, signalled, last_progress = 0, False, time.monotonic()
+    while queue or running:
+        while queue and len(running) < args.jobs and not stop() and not failed:
+            cell = queue.popleft()
+            if start(cell, args):
+                running.append(cell)
+            else:
+                skipped += not finished(cell.run_dir)
+        if stop() or failed:
+            queue.clear()  # a failure starts nothing new; the running cells go on
+        time.sleep(0.2)
+        for cell in [c for c in running if c.proc.poll() is not None]:
+            running.remove(cell)
+            cell.claim.close()
+            code, took = cell.proc.returncode, time.monotonic() - cell.started
+            if code == 0:
+                print(f"icac-experiment: {cell.label}: done in {took:.0f} s", flush=True)
+            elif not stop():
+                failed.append((cell, code))
+                print(
+                    f"icac-experiment: {cell.label} ended with {code} after {took:.0f} s; "
+                    f"see {cell.run_dir / 'logs'}",
+                    file=sys.stderr,
+                    flush=True,
+                )
+        if stop() and not signalled:  # a Ctrl-C reached the launchers already, a kill did not
+            for cell in running:
+                cell.proc.send_signal(signal.SIGTERM)
+            signalled = True
+        due = time.monotonic() - last_progress >= args.progress_every
+        if not stop() and args.jobs > 1 and running and due:
+            print("\n".join(progress_lines(running, args.episodes)), flush=True)
+            last_progress = time.monotonic()
+    return failed, skipped
+
+
 def main(argv: list[str] | None = None) -> int:
     args = parser().parse_args(argv)
     if args.jobs < 1 or args.workers < 1 or args.episodes < 1:
@@ -185,47 +228,7 @@ def main(argv: list[str] | None = None) -> int:
         else:
             queue.append(Cell(label, run_dir, reward, algo, seed))
     stop = StopFlag().install()
-    running: list[Cell] = []
-    failed: list[tuple[Cell, int]] = []
-    skipped, signalled = 0, False
-    last_progress = time.monotonic()
-    while queue or running:
-        while queue and len(running) < args.jobs and not stop() and not failed:
-            cell = queue.popleft()
-            if start(cell, args):
-                running.append(cell)
-            else:
-                skipped += not finished(cell.run_dir)
-        if stop() or failed:
-            queue.clear()
-        time.sleep(0.2)
-        for cell in [c for c in running if c.proc.poll() is not None]:
-            running.remove(cell)
-            cell.claim.close()
-            code = cell.proc.returncode
-            took = time.monotonic() - cell.started
-            if code == 0:
-                print(f"icac-experiment: {cell.label}: done in {took:.0f} s", flush=True)
-            elif not stop():
-                failed.append((cell, code))
-                print(
-                    f"icac-experiment: {cell.label} ended with {code} after {took:.0f} s; "
-                    f"see {cell.run_dir / 'logs'}",
-                    file=sys.stderr,
-                    flush=True,
-                )
-        if stop() and not signalled:  # a Ctrl-C reached the launchers already, a kill did not
-            for cell in running:
-                cell.proc.send_signal(signal.SIGTERM)
-            signalled = True
-        elif (
-            not stop()
-            and args.jobs > 1
-            and time.monotonic() - last_progress >= args.progress_every
-            and running
-        ):
-            print("\n".join(progress_lines(running, args.episodes)), flush=True)
-            last_progress = time.monotonic()
+    failed, skipped = run_cells(queue, args, stop)
     if stop():
         print("icac-experiment: stopped by signal; run the same command to resume", flush=True)
         return 130
