@@ -132,6 +132,7 @@ class Progress:
     updates: int = 0
     policy: int = 0
     recent: deque = field(default_factory=lambda: deque(maxlen=100))
+    lags: deque = field(default_factory=lambda: deque(maxlen=100))  # updates behind, per episode
     last_eval: dict | None = None
     workers: set[str] = field(default_factory=set)
     rejected: int = 0
@@ -154,6 +155,8 @@ class Progress:
             self.episodes = rec["episodes"]
             self.policy = max(self.policy, rec["policy_version"])
             self.recent.append(bool(rec["success"]))
+            if "updates" in rec:  # runs from before December 18, 2026 do not log it
+                self.lags.append(rec["updates"] - rec["policy_version"])
         elif kind == "update":
             self.updates = rec["updates"]
         elif kind == "eval":
@@ -172,6 +175,8 @@ class Progress:
             f"success(last {len(self.recent)}) {success:5.1f}%  policy v{self.policy}  "
             f"workers {len(self.workers)}"
         )
+        if self.lags:
+            text += f"  policy lag {sum(self.lags) / len(self.lags):.1f}"
         if self.last_eval is not None:
             e = self.last_eval
             text += (

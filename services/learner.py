@@ -242,6 +242,7 @@ class LearnerService:
             source=msg.worker_kind,
             seq=msg.seq,
             policy_version=msg.policy_version,
+            updates=self.core.updates,  # policy_version's lag behind the learner: the difference
             episodes=self.stored_episodes,
             return_ext=float(pending.episode.rewards.sum()),
             return_int=float(scored.rewards_int.sum()),

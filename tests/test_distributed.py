@@ -94,6 +94,9 @@ def test_learner_and_two_workers_train_and_apply_new_policies(tmp_path, endpoint
         assert len(set(seqs)) == len(seqs), f"{worker} has duplicate seqs"
         assert max(r["policy_version"] for r in recs) > 0, f"{worker} never applied a new policy"
         assert all(r["source"] == "sim" for r in recs)
+    lags = [r["updates"] - r["policy_version"] for r in episodes]  # how stale the acting policy was
+    assert min(lags) >= 0 and max(r["updates"] for r in episodes) > 0
+    assert [r["updates"] for r in episodes] == sorted(r["updates"] for r in episodes)
     updates = metrics(run, "update")
     assert updates and updates[-1]["updates"] > 0
     assert all(k in updates[-1] for k in ("replay_size", "updates"))

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import os
 import signal
 import subprocess
@@ -9,6 +10,8 @@ import sys
 from pathlib import Path
 
 from conftest import metrics, wait_for
+
+from icac.services.launcher import Progress
 
 
 def _processes_mentioning(text: str) -> list[str]:
@@ -47,3 +50,24 @@ def test_ctrl_c_stops_the_learner_and_every_worker(tmp_path, endpoint):
     assert "episodes " in text and "stopped by signal" in text and "--resume" in text
     checkpoints = [e for e in metrics(run, "event") if e["what"] == "checkpoint"]
     assert checkpoints, "the learner did not checkpoint on its way out"
+
+
+def test_the_progress_line_shows_how_many_updates_behind_the_acting_policy_was(tmp_path):
+    records = [
+        {"kind": "episode", "episodes": 1, "policy_version": 0, "updates": 0, "success": True},
+        {"kind": "episode", "episodes": 2, "policy_version": 3, "updates": 8, "success": False},
+        {"kind": "update", "updates": 8},
+    ]
+    path = tmp_path / "metrics.jsonl"
+    path.write_text("".join(json.dumps(r) + "\n" for r in records))
+    progress = Progress()
+    progress.read(path)
+    line = progress.line(12.0, 100)
+    assert "episodes 2/100" in line and "success(last 2)  50.0%" in line
+    assert line.endswith("policy lag 2.5")  # (0 + 5) / 2
+    old = tmp_path / "old.jsonl"  # a run from before episode lines carried the updates
+    old_record = {k: v for k, v in records[0].items() if k != "updates"}
+    old.write_text(json.dumps(old_record) + "\n")
+    progress = Progress()
+    progress.read(old)
+    assert "policy lag" not in progress.line(1.0, 100)

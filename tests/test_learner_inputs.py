@@ -111,6 +111,7 @@ def test_a_duplicate_episode_is_acked_but_stored_once(learner, worker):
     (line,) = metrics(learner.run_dir, "episode")
     assert line["action_at_bound"] == pytest.approx(2 / 6)
     assert line["joints_at_bound"] == pytest.approx([1 / 3, 1 / 3])
+    assert line["updates"] == 0 and line["policy_version"] == 0  # no update yet: no lag
     assert learner.stored_episodes == 1
     assert _hello(worker, keys).next_seq == 1  # a restarted worker continues after seq 0
 
