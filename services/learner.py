@@ -223,7 +223,7 @@ class LearnerService:
             self._ack(msg, "held")  # the worker keeps it and backs off its resends
         if self._is_pending(msg):
             return None
-        return _Pending(msg, _episode_of(msg))
+        return _Pending(msg, episode_of(msg))
 
     def _is_pending(self, msg: EpisodeMsg) -> bool:
         return any(p.msg.worker_id == msg.worker_id and p.msg.seq == msg.seq for p in self.pending)
@@ -525,7 +525,7 @@ def _eval_request(trial: EvalTrial, worker: str) -> EvalRequestMsg:
     )
 
 
-def _episode_of(msg: EpisodeMsg) -> Episode:
+def episode_of(msg: EpisodeMsg) -> Episode:
     """The episode a (validated) message carries, in writable arrays: the message's arrays are
     read-only views of its bytes, and torch wants writable ones."""
     return Episode(
@@ -539,5 +539,5 @@ def _episode_of(msg: EpisodeMsg) -> Episode:
 
 
 def _scored_from_record(record: LoggedEpisode) -> ScoredEpisode:
-    episode = _episode_of(record.episode)
+    episode = episode_of(record.episode)
     return ScoredEpisode(episode, record.rewards_int.to_numpy(), record.rewards_total.to_numpy())
