@@ -113,7 +113,10 @@ class RateLimiterConfig(_Strict):
     updates_per_transition: float = Field(0.0, ge=0.0)
     updates_per_episode: float = Field(1.0, ge=0.0)
     min_size: PositiveInt = 64  # transitions in replay before the first update
-    max_owed_updates: PositiveFloat = 16.0  # inserts wait while more updates than this are owed
+    # Inserts wait while more updates than this are owed. 1: an episode is stored only when no
+    # update is owed, Algorithm 1's act-store-train loop as far as N workers allow (16, the
+    # default before 18 December 2026, let workers act ~20 updates behind; docs/results.md).
+    max_owed_updates: PositiveFloat = 1.0
 
     @model_validator(mode="before")
     @classmethod

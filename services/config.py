@@ -68,7 +68,7 @@ class ScheduleConfig(BaseModel):
     episodes: PositiveInt = 10_000  # training episodes ingested before the learner stops
     eval_every: PositiveInt = 250  # training episodes between test trials
     eval_episodes: PositiveInt = 20  # held-out targets per test trial
-    publish_every: PositiveInt = 5  # updates between policy publications
+    publish_every: PositiveInt = 1  # updates between policy publications (5 until 18 Dec 2026)
     checkpoint_every: PositiveInt = 250  # training episodes between checkpoints
     metrics_every: PositiveInt = 10  # updates between `update` lines in metrics.jsonl
 

@@ -88,14 +88,14 @@ def test_from_config_and_state_round_trip() -> None:
     assert (limiter.updates_per_transition, limiter.min_size, limiter.max_owed_updates) == (
         0.1,
         64,
-        16.0,
+        1.0,
     )
     limiter.record_insert(100)
     limiter.record_update(3)
     restored = RateLimiter.from_config(cfg)
     restored.load_state_dict(limiter.state_dict())
     assert restored.owed == pytest.approx(7.0)
-    assert restored.can_update(100) and restored.can_insert(10)
+    assert restored.can_update(100) and not restored.can_insert(10)  # 7 owed, 1 allowed
     with pytest.raises(ValueError):
         restored.load_state_dict({"inserts": -1, "updates": 0})
     with pytest.raises(ValueError):
