@@ -31,11 +31,14 @@ class Episode:
     def action_at_bound(self, bound: float = 0.99) -> float:
         """Share of action components at the edge of the range (|a| ≥ bound): how far a tanh
         actor (DDPG's above all) and its clipped exploration push into the joint limits."""
-        return float(np.mean(np.abs(self.actions) >= bound))
+        return float(np.mean(self._at_bound(bound)))
 
     def joints_at_bound(self, bound: float = 0.99) -> list[float]:
         """``action_at_bound`` per action component (joint): which joints sit at their limits."""
-        return [float(x) for x in np.mean(np.abs(self.actions) >= bound, axis=0)]
+        return [float(x) for x in np.mean(self._at_bound(bound), axis=0)]
+
+    def _at_bound(self, bound: float) -> np.ndarray:
+        return np.abs(self.actions) >= bound
 
     def validate(self, obs_shape: tuple[int, int, int], action_dim: int) -> None:
         """Raise ValueError naming the first field that does not fit (untrusted input)."""

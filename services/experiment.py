@@ -122,8 +122,9 @@ def launcher_argv(args: argparse.Namespace, cell: Cell, resume: bool) -> list[st
     ]  # fmt: skip
 
 
-def start(cell: Cell, args: argparse.Namespace) -> bool:
-    """Claim the cell and start its ``icac-run``; False (and a note) when another process has it.
+def start(cell: Cell, args: argparse.Namespace) -> str:
+    """Claim the cell and start its ``icac-run``: "started", or (with a note) "in use" when
+    another process has it, "finished" when another finished it meanwhile.
 
     With --jobs > 1 the run's own progress lines go to RUN_DIR/logs/icac-run.log, not the terminal.
     """
@@ -134,11 +135,11 @@ def start(cell: Cell, args: argparse.Namespace) -> bool:
         cell.claim.close()
         who = f"pid {err.pid}" if err.pid >= 0 else "another process"
         print(f"icac-experiment: {cell.label}: in use by {who}, skipped", flush=True)
-        return False
+        return "in use"
     if finished(cell.run_dir):  # another icac-experiment finished it meanwhile
         cell.claim.close()
         print(f"icac-experiment: {cell.label}: finished earlier, skipped", flush=True)
-        return False
+        return "finished"
     resume = (cell.run_dir / "config.json").exists()
     print(f"icac-experiment: {cell.label}: {'resuming' if resume else 'starting'}", flush=True)
     quiet, out = args.jobs > 1, None
@@ -152,7 +153,7 @@ def start(cell: Cell, args: argparse.Namespace) -> bool:
         env={**os.environ, "PYTHONUNBUFFERED": "1"},
     )
     cell.started = time.monotonic()
-    return True
+    return "started"
 
 
 def progress_lines(running: list[Cell], episodes: int) -> list[str]:
@@ -177,10 +178,10 @@ def run_cells(
     while queue or running:
         while queue and len(running) < args.jobs and not stop() and not failed:
             cell = queue.popleft()
-            if start(cell, args):
+            status = start(cell, args)
+            if status == "started":
                 running.append(cell)
-            else:
-                skipped += not finished(cell.run_dir)
+            skipped += status == "in use"
         if stop() or failed:
             queue.clear()  # a failure starts nothing new; the running cells go on
         time.sleep(0.2)
