@@ -11,6 +11,9 @@ whole run; final performance = the same over the last 100 training episodes (``e
 each printed as mean ± std over seeds, with a third row: the mean test-trial return from training
 episode ``--tests-from`` on. ``--episodes N`` cuts every run to its first N training episodes (and
 the test trials taken by then), so that runs of different lengths compare on equal terms.
+``--per-run`` adds a line per run: its tests from ``--tests-from`` on, its training success from
+that episode on, its mean policy lag (the learner's updates when an episode was stored minus the
+version of the policy that acted it) and its wall-clock.
 """
 
 from __future__ import annotations
@@ -49,6 +52,9 @@ class Run:
     eval_episodes: np.ndarray  # training episodes stored before each test trial
     eval_returns: np.ndarray  # its mean extrinsic return over the held-out targets
     train_returns: np.ndarray  # extrinsic return of each training episode, in order
+    train_success: np.ndarray  # 1.0 / 0.0 per training episode; NaN where a line lacks it
+    train_lag: np.ndarray  # updates − policy_version per training episode; NaN where unlogged
+    train_times: np.ndarray  # wall time each training episode was logged; NaN where unlogged
 
 
 def metrics_file(run_dir: Path) -> Path:
@@ -65,16 +71,17 @@ def load_run(path: Path) -> Run:
     cfg = load_run_config(path)
     metrics = metrics_file(path)
     evals: dict[int, float] = {}
-    train: dict[int, float] = {}
+    train: dict[int, tuple[float, float, float, float]] = {}
     for rec in read_metrics(metrics):  # keyed by episode count: a repeated line counts once
         try:
             if rec.get("kind") == "eval":
                 evals[int(rec["episodes"])] = float(rec["mean_return"])
             elif rec.get("kind") == "episode":
-                train[int(rec["episodes"])] = float(rec["return_ext"])
+                train[int(rec["episodes"])] = _episode_columns(rec)
         except (KeyError, TypeError, ValueError) as err:
             raise ConfigError(f"{metrics}: malformed {rec.get('kind')} line: {err!r}") from err
     xs = sorted(evals)
+    columns = np.array([train[k] for k in sorted(train)], dtype=np.float64).reshape(-1, 4)
     return Run(
         path=path,
         setting=(cfg.env.name, cfg.env.reward),
@@ -82,8 +89,20 @@ def load_run(path: Path) -> Run:
         seed=cfg.agent.seed,
         eval_episodes=np.array(xs, dtype=np.int64),
         eval_returns=np.array([evals[x] for x in xs], dtype=np.float64),
-        train_returns=np.array([train[k] for k in sorted(train)], dtype=np.float64),
+        train_returns=columns[:, 0],
+        train_success=columns[:, 1],
+        train_lag=columns[:, 2],
+        train_times=columns[:, 3],
     )
+
+
+def _episode_columns(rec: dict) -> tuple[float, float, float, float]:
+    """An ``episode`` line's return, success, policy lag and time (NaN for what it lacks)."""
+    nan = float("nan")
+    logged = "updates" in rec and "policy_version" in rec  # the distributed learner's lines
+    lag = float(rec["updates"]) - float(rec["policy_version"]) if logged else nan
+    success = float(bool(rec["success"])) if "success" in rec else nan
+    return float(rec["return_ext"]), success, lag, float(rec.get("time", nan))
 
 
 def first_episodes(run: Run, episodes: int) -> Run:
@@ -94,6 +113,9 @@ def first_episodes(run: Run, episodes: int) -> Run:
         eval_episodes=run.eval_episodes[keep],
         eval_returns=run.eval_returns[keep],
         train_returns=run.train_returns[:episodes],
+        train_success=run.train_success[:episodes],
+        train_lag=run.train_lag[:episodes],
+        train_times=run.train_times[:episodes],
     )
 
 
@@ -158,6 +180,38 @@ def table(
     return "\n".join(lines)
 
 
+def per_run_table(runs: Sequence[Run], tests_from: int = 0) -> str:
+    """A line per run: tests and training success from episode `tests_from` on, mean policy lag,
+    wall-clock from its first to its last training episode ("—" for what it did not log)."""
+
+    def num(x: float, fmt: str) -> str:
+        return format(x, fmt) if np.isfinite(x) else "—"
+
+    def mean(xs: np.ndarray) -> float:
+        return float(np.nanmean(xs)) if np.isfinite(xs).any() else float("nan")
+
+    head = ["run", "algo", "seed", "episodes", f"tests from {tests_from:,}", "train success %"]
+    rows = [[*head, "policy lag", "wall (s)"]]
+    for run in runs:
+        tests = tests_mean(run, tests_from)
+        times = run.train_times[np.isfinite(run.train_times)]
+        rows.append(
+            [
+                str(run.path),
+                ALGOS[run.algo][0],
+                str(run.seed),
+                f"{len(run.train_returns):,}",
+                "—" if tests is None else f"{tests:.2f}",
+                num(100 * mean(run.train_success[tests_from:]), ".0f"),
+                num(mean(run.train_lag), ".1f"),
+                num(times[-1] - times[0] if len(times) else float("nan"), ",.0f"),
+            ]
+        )
+    widths = [max(len(row[i]) for row in rows) for i in range(len(rows[0]))]
+    lines = ("  ".join(c.ljust(w) for c, w in zip(row, widths, strict=True)) for row in rows)
+    return "\n".join(line.rstrip() for line in lines)
+
+
 def plot(groups: dict[tuple[str, str], dict[str, list[Run]]], out: Path, dpi: int) -> None:
     """Fig. 5: one panel per setting, mean ± std over seeds per algorithm; written to ``out``."""
     import matplotlib
@@ -214,6 +268,12 @@ def parser() -> argparse.ArgumentParser:
         help="use each run's first N training episodes and the test trials taken by then, "
         "for runs of different lengths (default: all of each run)",
     )
+    p.add_argument(
+        "--per-run",
+        action="store_true",
+        help="also print a line per run: tests and training success from --tests-from on, mean "
+        "policy lag (updates when stored − the acting policy's version) and wall-clock",
+    )
     return p
 
 
@@ -233,6 +293,9 @@ def main(argv: list[str] | None = None) -> int:
             runs = [first_episodes(run, args.episodes) for run in runs]
         groups = group(runs)
         text = table(groups, args.last, args.tests_from)
+        if args.per_run:
+            ordered = [r for algos in groups.values() for rs in algos.values() for r in rs]
+            text += "\n" + per_run_table(ordered, args.tests_from) + "\n"
     except ConfigError as err:
         print(f"icac-plot: {err}", file=sys.stderr)
         return 2

@@ -4,6 +4,7 @@ Fig. 5 curve data, and the PNG (size, not blank, one colour per algorithm)."""
 from __future__ import annotations
 
 import gzip
+import json
 from pathlib import Path
 
 import matplotlib.image as mpimg
@@ -130,6 +131,34 @@ def test_bad_run_dirs_are_refused_with_a_reason(
     (run / "metrics.jsonl").unlink()
     assert main([str(run)]) == 2
     assert "no metrics.jsonl or metrics.jsonl.gz" in capsys.readouterr().err
+
+
+def test_per_run_lines_show_tests_success_policy_lag_and_wall_clock(
+    runs: list[Path], tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    lagged = tmp_path / "lagged"
+    lagged.mkdir()
+    cfg = build_config(preset_name="tiny", env="dot", reward="dense", algo="icac", seed=7)
+    (lagged / "config.json").write_text(cfg.to_json())
+    lines = [  # a learner's lines: every third episode a success, acted 2 or 4 updates back
+        {"kind": "episode", "time": 1000.0 + 2 * n, "episodes": n, "return_ext": 1.0,
+         "success": n % 3 == 0, "updates": n, "policy_version": n - 2 - 2 * (n % 2)}
+        for n in range(1, 61)
+    ] + [{"kind": "eval", "time": 2000.0, "episodes": 60, "mean_return": 4.5}]  # fmt: skip
+    (lagged / "metrics.jsonl").write_text("".join(json.dumps(x) + "\n" for x in lines))
+
+    argv = [str(runs[0]), str(lagged), "-o", str(tmp_path / "p.png"), "--per-run"]
+    assert main([*argv, "--tests-from", "30"]) == 0
+    out = capsys.readouterr().out
+    head = next(line for line in out.splitlines() if line.startswith("run "))
+    assert head.split() == ["run", "algo", "seed", "episodes", "tests", "from", "30", "train",
+                            "success", "%", "policy", "lag", "wall", "(s)"]  # fmt: skip
+    cells = {line.split()[0]: line.split()[1:] for line in out.splitlines() if line.strip()}
+    # episodes 31-60 hold 10 successes; the lag is 4 on odd episodes, 2 on even; 59 × 2 s
+    assert cells[str(lagged)] == ["Deep", "ICAC", "7", "60", "4.50", "33", "3.0", "118"]
+    # the fixture's lines carry no success or lag; its tests from 30 are 1, 2 and 3
+    assert cells[str(runs[0])][:6] == ["Deep", "ICAC", "0", "150", "2.00", "—"]
+    assert cells[str(runs[0])][6] == "—"
 
 
 def _rows(text: str) -> dict[str, list[str]]:
