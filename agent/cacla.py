@@ -91,9 +91,10 @@ class CaclaLearner:
         return rewards + self.cfg.optim.gamma * (1.0 - dones) * v_next
 
     def _target_v_eager(self, next_x: torch.Tensor) -> torch.Tensor:
-        """V'(φ'(s')) in fp32 (the forward pass may run under bf16 autocast)."""
+        """V'(φ'(s')) in fp32: the encoder may run under bf16 autocast, the head never does."""
         with autocast(self.cfg, self.device):
-            return self.target_value(self.target_encoder(next_x)).float()
+            phi_next = self.target_encoder(next_x)
+        return self.target_value(phi_next.float())
 
     def critic_step(
         self, x: torch.Tensor, y: torch.Tensor, weights: torch.Tensor
@@ -112,18 +113,23 @@ class CaclaLearner:
         loss.backward()
         self.critic_opt.step()
         terms = {"loss_c": loss_c.mean().item(), "loss_v": loss_v.mean().item()}
-        return phi.detach().float(), td.detach(), terms
+        return phi.detach(), td.detach(), terms
 
     def _critic_terms_eager(
         self, x: torch.Tensor, y: torch.Tensor
     ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
-        """φ(s), the reconstruction loss L_c per sample (Eq. 5) and δ = y − V(φ(s)), in fp32."""
+        """φ(s), the reconstruction loss L_c per sample (Eq. 5) and δ = y − V(φ(s)), in fp32.
+
+        Only the encoder and decoder may run under bf16 autocast: V in bf16 keeps 8 bits, so at
+        V ≈ 8 it steps by 0.06, about one step's worth of discounting of a sparse reward of 10,
+        and δ's sign, which picks CACLA's samples, would be rounding.
+        """
         with autocast(self.cfg, self.device):
             phi = self.encoder(x)
             recon = self.decoder(phi)
-            v = self.value(phi)
+        phi = phi.float()
         loss_c = (recon.float() - x).pow(2).flatten(1).mean(1)  # Eq. 5, mean over pixels
-        return phi, loss_c, y - v.float()
+        return phi, loss_c, y - self.value(phi)
 
     def actor_step(
         self,
@@ -142,9 +148,8 @@ class CaclaLearner:
         positive = td > 0 if eligible is None else (td > 0) & eligible
         if not bool(positive.any()):
             return 0.0
-        with autocast(self.cfg, self.device):
-            pred = self.actor(phi[positive])
-        miss = (actions[positive] - pred.float()).pow(2).sum(1)
+        pred = self.actor(phi[positive])  # fp32, as the value head
+        miss = (actions[positive] - pred).pow(2).sum(1)
         loss = (weights[positive] * miss).mean()  # Eq. 7
         self.actor_opt.zero_grad(set_to_none=True)
         loss.backward()

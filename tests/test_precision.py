@@ -5,6 +5,8 @@ The same rule on cuda is in test_device.py.
 
 from __future__ import annotations
 
+import copy
+
 import pytest
 import torch
 
@@ -61,3 +63,38 @@ def test_build_config_records_the_resolved_precision(
     assert paper.agent.precision == expected
     tiny = build_config(preset_name="tiny", env="dot", reward="dense", algo="icac", seed=0)
     assert tiny.agent.precision == "fp32"
+
+
+def test_bf16_runs_the_cae_while_the_value_and_actor_heads_stay_fp32() -> None:
+    """Under bf16 autocast V would step by 1/16 near 8 and δ's sign would be rounding; the heads
+    (V, V', the actor) run in fp32 on the CAE's φ, so δ and the actor's loss are fp32-exact."""
+    from icac.agent.cacla import CaclaLearner
+
+    torch.manual_seed(0)
+    cfg = AgentConfig(algo="cacla", precision="bf16", device="cpu")
+    cfg.cae.encoder_filters, cfg.cae.decoder_filters = (4, 4, 2), (4, 4, 4)
+    learner = CaclaLearner(cfg, (8, 8, 3), 2)
+    for head in (learner.value, learner.target_value):
+        with torch.no_grad():
+            head.net[-1].bias.fill_(8.0)  # V ≈ 8, where bf16's spacing is 0.0625
+    phi_dtypes: list[torch.dtype] = []
+    learner.encoder.register_forward_hook(lambda _m, _i, out: phi_dtypes.append(out.dtype))
+    x = torch.rand(6, 3, 8, 8)
+    value, target_value = copy.deepcopy(learner.value), copy.deepcopy(learner.target_value)
+
+    y = learner.td_target(torch.zeros(6), x, torch.zeros(6))
+    with torch.no_grad(), autocast(cfg, torch.device("cpu")):
+        phi_next = learner.target_encoder(x)
+    torch.testing.assert_close(y, 0.99 * target_value(phi_next.float()), rtol=0, atol=1e-6)
+    phi, td, _ = learner.critic_step(x, torch.full((6,), 8.03), torch.ones(6))
+    assert phi_dtypes == [torch.bfloat16]  # the encoder did run in bf16
+    assert phi.dtype == td.dtype == torch.float32
+    with torch.no_grad():
+        torch.testing.assert_close(td, 8.03 - value(phi), rtol=0, atol=1e-6)
+
+    actions = torch.rand(6, 2) * 2 - 1
+    actor = copy.deepcopy(learner.actor)
+    loss = learner.actor_step(phi, actions, torch.ones(6))  # every δ > 0, weights 1 (cacla)
+    with torch.no_grad():
+        expected = (actions - actor(phi)).pow(2).sum(1).mean().item()
+    assert loss == pytest.approx(expected, rel=1e-6)
