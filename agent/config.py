@@ -180,6 +180,20 @@ class ExplorationConfig(_Strict):
     uniform_prob: float = Field(0.0, ge=0.0, le=1.0)
 
 
+class AugmentConfig(_Strict):
+    """Mirror augmentation of sampled minibatches (a variant; the paper has none).
+
+    With mirror_prob p > 0 each sampled transition is, with probability p, replaced by its
+    mirror image: both frames flipped along mirror_axis and the action's components multiplied
+    by mirror_action_signs, the reward and done kept. Valid where the task is symmetric that way:
+    on reach, image rows (up = +y) and the base's turn (docs/environments.md).
+    """
+
+    mirror_prob: float = Field(0.0, ge=0.0, le=1.0)
+    mirror_axis: Literal["rows", "cols"] = "rows"
+    mirror_action_signs: tuple[Literal[-1, 1], ...] = (-1, 1, 1)
+
+
 class DDPGConfig(_Strict):
     """DDPG from pixels (Lillicrap et al. 2016): conv towers, 2 FC layers, action at Q's 2nd FC.
 
@@ -213,4 +227,5 @@ class AgentConfig(_Strict):
     itm: ITMConfig = ITMConfig()
     intrinsic: IntrinsicConfig = IntrinsicConfig()
     exploration: ExplorationConfig = ExplorationConfig()
+    augment: AugmentConfig = AugmentConfig()
     ddpg: DDPGConfig = DDPGConfig()

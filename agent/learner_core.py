@@ -15,6 +15,7 @@ from typing import Any
 import numpy as np
 import torch
 
+from icac.agent.augment import check_action_signs, mirror_batch
 from icac.agent.cacla import CaclaLearner
 from icac.agent.config import AgentConfig
 from icac.agent.ddpg import DDPGLearner
@@ -42,6 +43,7 @@ class LearnerCore:
         self.cfg = cfg
         self.obs_shape = tuple(obs_shape)
         self.action_dim = action_dim
+        check_action_signs(cfg.augment, action_dim)
         torch.manual_seed(cfg.seed)
         self.algo: CaclaLearner | DDPGLearner = (
             DDPGLearner(cfg, self.obs_shape, action_dim)
@@ -104,11 +106,13 @@ class LearnerCore:
         return self.limiter.can_update(len(self.replay))
 
     def train_step(self) -> dict[str, float]:
-        """Alg. 1 lines 13–16: PER minibatch with β(updates), the update, new priorities |δ| + ε."""
+        """Alg. 1 lines 13–16: PER minibatch with β(updates) (mirrored where `augment` says),
+        the update, new priorities |δ| + ε."""
         beta = beta_schedule(
             self.cfg.replay.beta0, self.updates, self.cfg.replay.beta_anneal_updates
         )
         batch = self.replay.sample(self.cfg.optim.batch_size, beta, self.rng)
+        batch = mirror_batch(batch, self.cfg.augment, self.rng)
         td, metrics = self.algo.update(batch)
         self.replay.update_priorities(batch.indices, td)
         self.limiter.record_update()

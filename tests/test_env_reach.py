@@ -204,3 +204,30 @@ def test_target_covers_enough_pixels_for_the_autoencoder_at_48x48() -> None:
     counts = [target_mask(small.reset(seed=s)[0]).sum() for s in range(7)]
     small.close()
     assert np.median(counts) >= 20, counts  # the arm above can hide part of it: the median
+
+
+def arm_mask(image: np.ndarray) -> np.ndarray:
+    """The arm's blue-grey links (more blue than red; the table is the other way round)."""
+    return image[..., 2].astype(int) > image[..., 0].astype(int) + 10
+
+
+def test_the_scene_mirrored_across_the_x_axis_is_the_image_flipped_by_rows(env: ReachEnv) -> None:
+    # what `augment.mirror_axis` "rows" with signs (-1, 1, 1) relies on (agent/augment.py)
+    rng = np.random.default_rng(0)
+    for _ in range(8):
+        xy, action = env.sample_target(rng), rng.uniform(-1, 1, 3)
+        seen = []
+        for sign in (1, -1):
+            env.reset(seed=0)
+            env.data.mocap_pos[0, :2] = [xy[0], sign * xy[1]]
+            mujoco.mj_forward(env.model, env.data)
+            obs, reward, _, _, info = env.step(action * np.array([sign, 1, 1]))
+            seen.append((obs, reward, info["distance"]))
+        (obs, reward, distance), (twin, twin_reward, twin_distance) = seen
+        flipped = twin[::-1]
+        np.testing.assert_array_equal(target_mask(flipped), target_mask(obs))
+        np.testing.assert_array_equal(arm_mask(flipped), arm_mask(obs))
+        assert arm_mask(obs).sum() > 0
+        # the table's per-vertex shading is not mirror-symmetric: up to 18 of 255 levels
+        assert np.abs(flipped.astype(int) - obs.astype(int)).max() <= 20
+        assert (twin_reward, twin_distance) == pytest.approx((reward, distance))
