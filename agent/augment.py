@@ -26,10 +26,11 @@ def check_action_signs(cfg: AugmentConfig, action_dim: int) -> None:
         )
 
 
-def mirror_batch(batch: Batch, cfg: AugmentConfig, rng: np.random.Generator) -> Batch:
-    """`batch` with each transition mirrored with probability mirror_prob (rng drawn only
-    when it is > 0); indices and weights stay, so priorities go to the stored transitions."""
-    if cfg.mirror_prob == 0.0:
+def mirror_batch(batch: Batch, cfg: AugmentConfig, updates: int, rng: np.random.Generator) -> Batch:
+    """`batch` with each transition mirrored with probability mirror_prob once `updates` (the
+    learner's so far) reaches mirror_from_updates; rng is drawn only then. Indices and weights
+    stay, so priorities go to the stored transitions."""
+    if cfg.mirror_prob == 0.0 or updates < cfg.mirror_from_updates:
         return batch
     flip = rng.random(len(batch.indices)) < cfg.mirror_prob
     if not flip.any():

@@ -185,11 +185,13 @@ class AugmentConfig(_Strict):
 
     With mirror_prob p > 0 each sampled transition is, with probability p, replaced by its
     mirror image: both frames flipped along mirror_axis and the action's components multiplied
-    by mirror_action_signs, the reward and done kept. Valid where the task is symmetric that way:
-    on reach, image rows (up = +y) and the base's turn (docs/environments.md).
+    by mirror_action_signs, the reward and done kept; from the learner's mirror_from_updates-th
+    update on (0: from the first). Valid where the task is symmetric that way: on reach, image
+    rows (up = +y) and the base's turn (docs/environments.md).
     """
 
     mirror_prob: float = Field(0.0, ge=0.0, le=1.0)
+    mirror_from_updates: NonNegativeInt = 0
     mirror_axis: Literal["rows", "cols"] = "rows"
     mirror_action_signs: tuple[Literal[-1, 1], ...] = (-1, 1, 1)
 

@@ -112,7 +112,7 @@ class LearnerCore:
             self.cfg.replay.beta0, self.updates, self.cfg.replay.beta_anneal_updates
         )
         batch = self.replay.sample(self.cfg.optim.batch_size, beta, self.rng)
-        batch = mirror_batch(batch, self.cfg.augment, self.rng)
+        batch = mirror_batch(batch, self.cfg.augment, self.updates, self.rng)
         td, metrics = self.algo.update(batch)
         self.replay.update_priorities(batch.indices, td)
         self.limiter.record_update()

@@ -31,7 +31,7 @@ def test_mirror_off_returns_the_batch_and_draws_nothing() -> None:
     rng = np.random.default_rng(1)
     state = rng.bit_generator.state
     batch = batch_of(8)
-    assert mirror_batch(batch, AugmentConfig(mirror_action_signs=SIGNS), rng) is batch
+    assert mirror_batch(batch, AugmentConfig(mirror_action_signs=SIGNS), 0, rng) is batch
     assert rng.bit_generator.state == state  # runs without it keep their random streams
 
 
@@ -41,7 +41,7 @@ def test_mirror_flips_both_frames_and_the_signed_action_components(
 ) -> None:
     batch = batch_of(6)
     cfg = AugmentConfig(mirror_prob=1.0, mirror_axis=axis, mirror_action_signs=SIGNS)
-    out = mirror_batch(batch, cfg, np.random.default_rng(0))
+    out = mirror_batch(batch, cfg, 0, np.random.default_rng(0))
     np.testing.assert_array_equal(out.obs, np.flip(batch.obs, axis=image_axis))
     np.testing.assert_array_equal(out.next_obs, np.flip(batch.next_obs, axis=image_axis))
     np.testing.assert_array_equal(out.actions, batch.actions * np.array(SIGNS, np.float32))
@@ -50,10 +50,21 @@ def test_mirror_flips_both_frames_and_the_signed_action_components(
     assert batch.obs is not out.obs  # the sampled batch is not written to
 
 
+def test_mirror_waits_for_its_first_update() -> None:
+    batch = batch_of(8)
+    cfg = AugmentConfig(mirror_prob=1.0, mirror_from_updates=5, mirror_action_signs=SIGNS)
+    rng = np.random.default_rng(3)
+    state = rng.bit_generator.state
+    assert mirror_batch(batch, cfg, 4, rng) is batch
+    assert rng.bit_generator.state == state
+    out = mirror_batch(batch, cfg, 5, rng)
+    np.testing.assert_array_equal(out.obs, batch.obs[:, ::-1])
+
+
 def test_mirror_prob_mirrors_that_share_of_transitions_each_as_a_whole() -> None:
     batch = batch_of(400)
     cfg = AugmentConfig(mirror_prob=0.5, mirror_action_signs=SIGNS)
-    out = mirror_batch(batch, cfg, np.random.default_rng(2))
+    out = mirror_batch(batch, cfg, 0, np.random.default_rng(2))
     turned = out.actions[:, 0] != batch.actions[:, 0]
     assert 150 < turned.sum() < 250
     np.testing.assert_array_equal(out.obs[turned], batch.obs[turned][:, ::-1])
