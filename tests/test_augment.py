@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from test_cacla import make_batch
 from test_cores import OBS, cfg_for, episode
 
 from icac.agent.augment import mirror_batch
@@ -14,23 +15,10 @@ from icac.agent.replay import Batch
 SIGNS = (-1, 1)
 
 
-def batch_of(size: int, seed: int = 0) -> Batch:
-    rng = np.random.default_rng(seed)
-    return Batch(
-        indices=np.arange(size),
-        weights=np.ones(size, dtype=np.float32),
-        obs=rng.integers(0, 256, (size, *OBS), dtype=np.uint8),
-        actions=rng.uniform(-1, 1, (size, len(SIGNS))).astype(np.float32),
-        rewards=rng.normal(size=size).astype(np.float32),
-        next_obs=rng.integers(0, 256, (size, *OBS), dtype=np.uint8),
-        dones=np.zeros(size, dtype=np.float32),
-    )
-
-
 def test_mirror_off_returns_the_batch_and_draws_nothing() -> None:
     rng = np.random.default_rng(1)
     state = rng.bit_generator.state
-    batch = batch_of(8)
+    batch = make_batch(8)
     assert mirror_batch(batch, AugmentConfig(mirror_action_signs=SIGNS), 0, rng) is batch
     assert rng.bit_generator.state == state  # runs without it keep their random streams
 
@@ -39,7 +27,7 @@ def test_mirror_off_returns_the_batch_and_draws_nothing() -> None:
 def test_mirror_flips_both_frames_and_the_signed_action_components(
     axis: str, image_axis: int
 ) -> None:
-    batch = batch_of(6)
+    batch = make_batch(6)
     cfg = AugmentConfig(mirror_prob=1.0, mirror_axis=axis, mirror_action_signs=SIGNS)
     out = mirror_batch(batch, cfg, 0, np.random.default_rng(0))
     np.testing.assert_array_equal(out.obs, np.flip(batch.obs, axis=image_axis))
@@ -51,7 +39,7 @@ def test_mirror_flips_both_frames_and_the_signed_action_components(
 
 
 def test_mirror_waits_for_its_first_update() -> None:
-    batch = batch_of(8)
+    batch = make_batch(8)
     cfg = AugmentConfig(mirror_prob=1.0, mirror_from_updates=5, mirror_action_signs=SIGNS)
     rng = np.random.default_rng(3)
     state = rng.bit_generator.state
@@ -62,7 +50,7 @@ def test_mirror_waits_for_its_first_update() -> None:
 
 
 def test_mirror_prob_mirrors_that_share_of_transitions_each_as_a_whole() -> None:
-    batch = batch_of(400)
+    batch = make_batch(400)
     cfg = AugmentConfig(mirror_prob=0.5, mirror_action_signs=SIGNS)
     out = mirror_batch(batch, cfg, 0, np.random.default_rng(2))
     turned = out.actions[:, 0] != batch.actions[:, 0]
