@@ -94,11 +94,18 @@ def parser() -> argparse.ArgumentParser:
 
 
 def check_task(cfg: RunConfig) -> None:
-    """The learner must run the grasp task (2 actions, episodes up to 50 steps)."""
+    """The learner must run the grasp task (2 actions, episodes up to 50 steps), without
+    action room."""
     if cfg.env.name != TASK:
         raise ConfigError(
             f"the robot learns the {TASK} task but the learner runs {cfg.env.name!r}: "
             f"start the learner with --env {TASK}"
+        )
+    if cfg.env.action_room != 0.0:
+        raise ConfigError(
+            f"env.action_room is {cfg.env.action_room} but the robot's actions are bounded "
+            "shoulder steps (robot_worker/safety.py), not positions with room beyond the "
+            "limits: start the learner with env.action_room 0"
         )
 
 

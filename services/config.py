@@ -58,6 +58,9 @@ class EnvConfig(BaseModel):
     name: EnvName = "reach"
     reward: RewardMode = "dense"
     image_size: tuple[PositiveInt, PositiveInt] = (84, 84)
+    # action units beyond the joint limits: joint = clip((1 + room)·a, −1, 1)·limit, so the
+    # limits lie inside the actor's tanh range; 0 is the paper's joint = a·limit
+    action_room: float = Field(0.0, ge=0.0, le=1.0)
 
 
 class ScheduleConfig(BaseModel):

@@ -17,7 +17,7 @@ from typing import Any, Literal
 import gymnasium as gym
 import numpy as np
 
-from icac.sim_workers.env_args import check_modes
+from icac.sim_workers.env_args import action_gain, check_modes, command_fraction
 
 EVAL_SEED = 20_190_101
 NUM_EVAL_TARGETS = 20
@@ -43,8 +43,10 @@ class DotEnv(gym.Env):
         success_radius: float = 0.2,
         max_steps: int = 5,
         render_mode: str | None = None,
+        action_room: float = 0.0,
     ) -> None:
         check_modes(reward_mode, render_mode, self.metadata)
+        self._gain = action_gain(action_room)
         if image_size[0] != image_size[1]:
             raise ValueError(f"the Dot canvas is square; got image_size {image_size}")
         size = image_size[0]
@@ -55,7 +57,7 @@ class DotEnv(gym.Env):
         self.render_mode = render_mode
         self.observation_space = gym.spaces.Box(0, 255, (size, size, 3), np.uint8)
         self.action_space = gym.spaces.Box(-1.0, 1.0, (2,), np.float32)
-        self.action_scale_deg = np.full(2, 90.0)  # one action unit = 90° (joints in [−π/2, π/2])
+        self.action_scale_deg = np.full(2, 90.0 * self._gain)  # degrees of one action unit
         self.num_eval_targets = NUM_EVAL_TARGETS
         self._eval_targets = eval_targets()
         self._target = np.zeros(2)
@@ -82,7 +84,7 @@ class DotEnv(gym.Env):
 
     def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
         """Place the agent dot at `action`; reward +10 on success, else −distance or 0."""
-        self._agent = np.clip(np.asarray(action, dtype=np.float64), -1.0, 1.0)
+        self._agent = command_fraction(action, self._gain)
         self._steps += 1
         distance = float(np.linalg.norm(self._agent - self._target))
         success = distance < self.success_radius

@@ -18,6 +18,7 @@ from typing import Any, Literal
 
 import numpy as np
 
+from icac.sim_workers.env_args import action_gain, command_fraction
 from icac.sim_workers.gl import mujoco
 from icac.sim_workers.table_env import TableTaskEnv
 
@@ -49,8 +50,10 @@ class GraspEnv(TableTaskEnv):
         render_mode: str | None = None,
         render_size: tuple[int, int] = (480, 480),
         num_eval_targets: int = 20,
+        action_room: float = 0.0,
     ) -> None:
         self._load(ASSET, reward_mode, render_mode)
+        self._gain = action_gain(action_room)  # on the shoulder; the hand's action is a sign
         m = self.model
         self._shoulder_qpos = m.joint("r_shoulder_z").qposadr[0]
         self._object = m.body("object").id
@@ -67,7 +70,7 @@ class GraspEnv(TableTaskEnv):
             sample_target=self.sample_target,
             eval_margin=EVAL_MARGIN,
             num_eval_targets=num_eval_targets,
-            action_scale_deg=np.array([math.degrees(SHOULDER_LIMIT), HAND_SCALE_DEG]),
+            action_scale_deg=np.array([self._gain * math.degrees(SHOULDER_LIMIT), HAND_SCALE_DEG]),
             camera="table_view",
             image_size=image_size,
             render_size=render_size,
@@ -131,8 +134,8 @@ class GraspEnv(TableTaskEnv):
         return self.camera.render(self.data), self._info(success=False, toppled=False)
 
     def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
-        action = np.clip(np.asarray(action, dtype=np.float64), -1.0, 1.0)
-        target = float(action[0]) * SHOULDER_LIMIT
+        action = np.asarray(action, dtype=np.float64)
+        target = float(command_fraction(action[0], self._gain)) * SHOULDER_LIMIT
         change = target - self._shoulder_target
         self._shoulder_target = target
         self._run(target, closed=False, steps=MOVE_STEPS)

@@ -2,12 +2,13 @@
 
 A 3-DoF yaw–pitch–pitch arm with a gripper (assets/reach.xml) and a red cylinder target on the
 table, seen by a camera vertically above. An action a ∈ [-1, 1]^3 sets the joint position
-targets q = a·π/2 (each joint in [-π/2, π/2]); the servos then run for a fixed 0.3 s of
-simulated time, after which the arm has settled. The elbow bends one way only, so each target
-in the workspace has one arm configuration that reaches it exactly (near the sides a folded
-pose also hits the success disc: docs/environments.md). The reward is Sec. 3.2.1's: +10 when
-the gripper centre is within the success radius of the target centre (ends the episode), else
--distance (dense) or 0 (sparse); at most 10 steps.
+targets q = a·π/2 (each joint in [-π/2, π/2]; with ``action_room`` r > 0,
+q = clip((1 + r)·a, -1, 1)·π/2, so the limits lie inside the box); the servos then run for a
+fixed 0.3 s of simulated time, after which the arm has settled. The elbow bends one way only,
+so each target in the workspace has one arm configuration that reaches it exactly (near the
+sides a folded pose also hits the success disc: docs/environments.md). The reward is Sec.
+3.2.1's: +10 when the gripper centre is within the success radius of the target centre (ends
+the episode), else -distance (dense) or 0 (sparse); at most 10 steps.
 """
 
 from __future__ import annotations
@@ -20,6 +21,7 @@ from typing import Any, Literal
 
 import numpy as np
 
+from icac.sim_workers.env_args import action_gain, command_fraction
 from icac.sim_workers.gl import mujoco
 from icac.sim_workers.table_env import TableTaskEnv
 
@@ -148,8 +150,10 @@ class ReachEnv(TableTaskEnv):
         render_mode: str | None = None,
         render_size: tuple[int, int] = (480, 480),
         num_eval_targets: int = 20,
+        action_room: float = 0.0,
     ) -> None:
         self._load(ASSET, reward_mode, render_mode)
+        self._gain = action_gain(action_room)
         self._gripper = self.model.site("gripper_centre").id
         self._base_xy = self.model.body("link1").pos[:2].copy()
         target_height = float(self.model.body("target").pos[2])
@@ -167,7 +171,7 @@ class ReachEnv(TableTaskEnv):
             sample_target=self.sample_target,
             eval_margin=EVAL_MARGIN,
             num_eval_targets=num_eval_targets,
-            action_scale_deg=np.full(3, math.degrees(JOINT_LIMIT)),
+            action_scale_deg=np.full(3, self._gain * math.degrees(JOINT_LIMIT)),
             camera="top",
             image_size=image_size,
             render_size=render_size,
@@ -186,8 +190,7 @@ class ReachEnv(TableTaskEnv):
         return self.camera.render(self.data), self._info(self._distance(), success=False)
 
     def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
-        action = np.clip(np.asarray(action, dtype=np.float64), -1.0, 1.0)
-        self.data.ctrl[:] = action * JOINT_LIMIT  # joint position targets q = a·π/2
+        self.data.ctrl[:] = command_fraction(action, self._gain) * JOINT_LIMIT  # q = a·π/2
         mujoco.mj_step(self.model, self.data, nstep=PHYSICS_STEPS)
         self._steps += 1
         distance = self._distance()

@@ -121,3 +121,8 @@ def test_the_robot_only_joins_a_grasp_run():
     cli.check_task(RunConfig(env=EnvConfig(name="grasp", image_size=(32, 64))))
     with pytest.raises(ConfigError, match="start the learner with --env grasp"):
         cli.check_task(RunConfig(env=EnvConfig(name="dot")))
+
+
+def test_the_robot_refuses_a_run_with_action_room():
+    with pytest.raises(ConfigError, match=r"start the learner with env\.action_room 0"):
+        cli.check_task(RunConfig(env=EnvConfig(name="grasp", image_size=(32, 64), action_room=0.2)))
