@@ -33,7 +33,7 @@ from icac.agent.loop import run_in_process
 from icac.agent.networks import Actor
 from icac.services.config import EnvConfig, RunConfig
 from icac.sim_workers.make import make_env
-from icac.sim_workers.reach import JOINT_LIMIT, ReachEnv
+from icac.sim_workers.reach import ReachEnv
 
 FIT_STEPS = 2000
 FIT_RATE = 1e-2
@@ -69,9 +69,10 @@ class TargetFrames:
         """The joints that put the gripper centre on the target centre, as an action in [−1, 1].
 
         A target sampled at the rim of the workspace (its 1 mm cell counts as reachable) may lie
-        just beyond full stretch: the arm then stretches toward it (`Arm.aim`)."""
+        just beyond full stretch: the arm then stretches toward it (`Arm.aim`). Degrees per
+        action unit come from the env, so an ``env.action_room`` is honoured."""
         q, _ = self.env.arm.aim(target - self.env.workspace.base_xy)
-        return np.clip(q / JOINT_LIMIT, -1.0, 1.0).astype(np.float32)
+        return np.clip(np.degrees(q) / self.env.action_scale_deg, -1.0, 1.0).astype(np.float32)
 
     def success(self, actions: np.ndarray, which: Literal["test", "fit", "fresh"]) -> float:
         """Fraction of one-step successes of `actions` [i] from reset frame i of `which` set."""
