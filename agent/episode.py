@@ -30,7 +30,8 @@ class Episode:
 
     def action_at_bound(self, bound: float = 0.99) -> float:
         """Share of action components at the edge of the range (|a| ≥ bound): how far a tanh
-        actor (DDPG's above all) and its clipped exploration push into the joint limits."""
+        actor (DDPG's above all) and its clipped exploration push into the edge of the box
+        (the joint limits, unless ``env.action_room`` puts them inside it)."""
         return float(np.mean(self._at_bound(bound)))
 
     def joints_at_bound(self, bound: float = 0.99) -> list[float]:
