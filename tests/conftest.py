@@ -100,6 +100,7 @@ def load_analysis(monkeypatch: pytest.MonkeyPatch) -> Callable[[str], ModuleType
     def load(name: str) -> ModuleType:
         spec = spec_from_file_location(name, ANALYSIS / f"{name}.py")
         module = module_from_spec(spec)
+        monkeypatch.setitem(sys.modules, name, module)  # dataclasses look their module up
         spec.loader.exec_module(module)
         return module
 

@@ -1,0 +1,72 @@
+"""analysis/paired_runs.py: a variant's runs against the same seeds' base runs."""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Callable
+from pathlib import Path
+from types import ModuleType
+
+import pytest
+
+from icac.services.config import ConfigError, build_config
+
+
+def make_run(root: Path, name: str, seed: int, trials: dict[int, float]) -> Path:
+    """A run dir of ``seed`` whose test trials at the given episodes return the given means."""
+    run = root / name
+    run.mkdir()
+    cfg = build_config(preset_name="tiny", env="reach", reward="sparse", algo="icac", seed=seed)
+    (run / "config.json").write_text(cfg.to_json())
+    lines = [{"kind": "eval", "episodes": e, "mean_return": r} for e, r in trials.items()]
+    (run / "metrics.jsonl").write_text("".join(json.dumps(x) + "\n" for x in lines))
+    return run
+
+
+@pytest.fixture
+def paired_runs(load_analysis: Callable[[str], ModuleType]) -> ModuleType:
+    return load_analysis("paired_runs")
+
+
+def test_the_table_pairs_seeds_over_the_chosen_trials(paired_runs, tmp_path, capsys) -> None:
+    base = [
+        make_run(tmp_path, "b1", 1, {250: 0.0, 500: 4.0, 750: 6.0}),
+        make_run(tmp_path, "b2", 2, {250: 9.0, 500: 5.0, 750: 5.0}),
+        make_run(tmp_path, "b3", 3, {500: 2.0, 750: 2.0}),
+    ]
+    variant = [
+        make_run(tmp_path, "v1", 1, {250: 9.0, 500: 6.0, 750: 7.0}),
+        make_run(tmp_path, "v2", 2, {250: 0.0, 500: 5.0, 750: 8.0}),
+        make_run(tmp_path, "v4", 4, {500: 9.0}),
+    ]
+    argv = ["--from", "500", "--to", "750", "--base", *map(str, base), "--variant"]
+    assert paired_runs.main([*argv, *map(str, variant)]) == 0
+    out, err = capsys.readouterr()
+    assert "| 1 | 5.00 | 6.50 | +1.50 |" in out  # the trial at 250 is left out
+    assert "| 2 | 5.00 | 6.50 | +1.50 |" in out
+    assert "variant − base +1.50 ± 0.00" in out and "higher on 2 of 2" in out
+    assert "only in the base set: seeds [3]" in err and "only in the variant set: seeds [4]" in err
+
+
+def test_the_statistics_are_student_s_paired_t(paired_runs) -> None:
+    result = paired_runs.pair({1: 5.0, 2: 6.0, 3: 7.0}, {1: 6.0, 2: 8.0, 3: 7.0})
+    assert result.mean == pytest.approx(1.0)
+    assert result.se == pytest.approx(1.0 / 3**0.5)
+    assert result.t == pytest.approx(3**0.5)
+    assert result.p == pytest.approx(0.2254, abs=1e-4)  # t = √3, 2 degrees of freedom
+
+
+@pytest.mark.parametrize(("t", "df", "p"), [(2.365, 7, 0.0500), (12.706, 1, 0.0500), (0.0, 3, 1.0)])
+def test_two_sided_p_matches_the_t_table(paired_runs, t: float, df: int, p: float) -> None:
+    assert paired_runs.t_two_sided_p(t, df) == pytest.approx(p, abs=2e-4)
+
+
+def test_bad_sets_are_refused_with_the_reason(paired_runs, tmp_path, capsys) -> None:
+    one = make_run(tmp_path, "a", 1, {500: 1.0})
+    twin = make_run(tmp_path, "b", 1, {500: 2.0})
+    with pytest.raises(ConfigError, match="two runs of seed 1"):
+        paired_runs.by_seed([one, twin], 0, 1000)
+    with pytest.raises(ConfigError, match="needs two"):
+        paired_runs.pair({1: 1.0}, {1: 2.0})
+    assert paired_runs.main(["--from", "900", "--base", str(one), "--variant", str(twin)]) == 2
+    assert "no test trial from 900" in capsys.readouterr().err
