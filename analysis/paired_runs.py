@@ -22,7 +22,7 @@ from pathlib import Path
 import numpy as np
 
 from icac.services.config import ConfigError
-from icac.services.plot import load_run
+from icac.services.plot import first_episodes, load_run, tests_mean
 
 SIMPSON_STEPS = 4000  # intervals of the t density's integral: |error| < 1e-9 for df ≥ 1
 
@@ -30,10 +30,10 @@ SIMPSON_STEPS = 4000  # intervals of the t density's integral: |error| < 1e-9 fo
 def trials_mean(run_dir: Path, start: int, stop: int) -> tuple[int, float]:
     """(seed, mean test return over the trials in [start, stop] episodes) of one run."""
     run = load_run(run_dir)
-    keep = (run.eval_episodes >= start) & (run.eval_episodes <= stop)
-    if not keep.any():
+    mean = tests_mean(first_episodes(run, stop), start)
+    if mean is None:
         raise ConfigError(f"{run_dir} has no test trial from {start} to {stop} episodes")
-    return run.seed, float(run.eval_returns[keep].mean())
+    return run.seed, mean
 
 
 def by_seed(run_dirs: list[Path], start: int, stop: int) -> dict[int, float]:
