@@ -6,6 +6,8 @@ score and store the episode, train as the rate limiter allows, refresh the actor
 
 from __future__ import annotations
 
+import copy
+from collections import deque
 from collections.abc import Callable
 from typing import Any
 
@@ -90,26 +92,42 @@ def run_in_process(
     *,
     eval_every: int = 250,
     eval_episodes: int = 20,
+    policy_lag: int = 0,
     on_record: Callable[[dict[str, Any]], None] | None = None,
 ) -> list[dict[str, Any]]:
     """Train for `episodes` episodes; every `eval_every` of them, evaluate. Returns metric records.
 
     Records are {"kind": "episode", ...} per training episode and {"kind": "eval", ...} per test
-    trial; `on_record` is called with each record as it is made.
+    trial; `on_record` is called with each record as it is made. With `policy_lag` L > 0 each
+    training episode is acted with the policy of L updates before the learner's latest, as the
+    distributed system's workers act (its policy lag), and records its "policy_lag"; test
+    trials use the latest policy, as the learner pins it.
     """
+    if policy_lag < 0:
+        raise ValueError(f"policy_lag must be 0 or more, got {policy_lag}")
     records: list[dict[str, Any]] = []
-    actor.load(learner.policy_snapshot())
+    policies = deque([learner.policy_snapshot()], maxlen=policy_lag + 1)
+    actor.load(policies[0])
+    tester = copy.deepcopy(actor) if policy_lag else actor
     seed = int(rng.integers(2**31))  # seeds the env once; later resets continue its stream
+
+    def train_step() -> dict[str, float]:
+        metrics = learner.train_step()
+        if policy_lag:
+            policies.append(learner.policy_snapshot())
+        return metrics
+
     for e in range(1, episodes + 1):
         episode = rollout(env, actor, rng, explore=True, seed=seed if e == 1 else None)
         while not learner.can_insert(episode.length) and learner.can_train():
-            learner.train_step()
+            train_step()
+        lag = {"policy_lag": learner.updates - episode.policy_version} if policy_lag else {}
         scored = learner.ingest(episode)
         metrics: dict[str, float] = {}
         while learner.can_train():
-            metrics = learner.train_step()
+            metrics = train_step()
         if metrics:
-            actor.load(learner.policy_snapshot())
+            actor.load(policies[0] if policy_lag else learner.policy_snapshot())
         record = {
             "kind": "episode",
             "episode": e,
@@ -120,11 +138,14 @@ def run_in_process(
             "action_at_bound": episode.action_at_bound(),
             "joints_at_bound": episode.joints_at_bound(),
             "updates": learner.updates,
+            **lag,
             **metrics,
         }
         new = [record]
         if e % eval_every == 0:
-            result = evaluate(env, actor, rng, eval_episodes)
+            if policy_lag:
+                tester.load(policies[-1])
+            result = evaluate(env, tester, rng, eval_episodes)
             new.append({"kind": "eval", "episode": e, "updates": learner.updates, **result})
         for r in new:
             records.append(r)

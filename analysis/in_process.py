@@ -6,6 +6,8 @@ as icac-experiment builds it (preset, then --config overrides). OUT gets config.
 resolved RunConfig) and metrics.jsonl: an "episode" line per training episode and an "eval"
 line per test trial (schedule.eval_every, 20 held-out targets; with the return per target),
 keyed by "episodes" as the learner's metrics are. The test trials are printed as they end.
+``--policy-lag L`` acts with the policy L updates old, as the distributed workers do; each
+episode line then holds its "policy_lag", which icac-plot --per-run shows.
 
     OMP_NUM_THREADS=1 .venv/bin/python analysis/in_process.py --algo ddpg --seed 0 \\
         --episodes 3000 --out runs/in-process/reach-sparse-ddpg-s0
@@ -63,6 +65,13 @@ def add_train_arguments(p: argparse.ArgumentParser) -> None:
     add_run_arguments(p, algo="icac", algos=("icac", "cacla", "ddpg"))
     p.add_argument("--episodes", type=int, default=None, help="default: the config's 10,000")
     p.add_argument("--config", type=Path, default=None, help="JSON overrides, as icac-experiment")
+    p.add_argument(
+        "--policy-lag",
+        type=int,
+        default=0,
+        help="act each training episode with the policy this many updates old, as the "
+        "distributed system's workers do (about 4 with two workers; default 0: the latest)",
+    )
 
 
 def train(
@@ -71,6 +80,7 @@ def train(
     learner: LearnerCore,
     actor: ActorCore,
     on_record: Callable[[dict[str, Any]], None],
+    policy_lag: int = 0,
 ) -> None:
     """`cfg`'s episodes and test trials on the cores, seeded by the agent's seed."""
     run_in_process(
@@ -81,6 +91,7 @@ def train(
         np.random.default_rng(cfg.agent.seed),
         eval_every=cfg.schedule.eval_every,
         eval_episodes=cfg.schedule.eval_episodes,
+        policy_lag=policy_lag,
         on_record=on_record,
     )
 
@@ -94,6 +105,9 @@ def parser() -> argparse.ArgumentParser:
 
 def main(argv: list[str] | None = None) -> int:
     args = parser().parse_args(argv)
+    if args.policy_lag < 0:
+        print(f"in_process: --policy-lag must be 0 or more, got {args.policy_lag}", file=sys.stderr)
+        return 2
     try:
         cfg = config_from(args, args.episodes)
         writer = RunWriter(args.out, cfg)
@@ -110,7 +124,7 @@ def main(argv: list[str] | None = None) -> int:
                   f"({time.monotonic() - started:.0f} s)", flush=True)  # fmt: skip
 
     try:
-        train(cfg, env, learner, actor, record)
+        train(cfg, env, learner, actor, record, args.policy_lag)
     finally:
         writer.close()
         env.close()

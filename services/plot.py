@@ -99,8 +99,12 @@ def load_run(path: Path) -> Run:
 def _episode_columns(rec: dict) -> tuple[float, float, float, float]:
     """An ``episode`` line's return, success, policy lag and time (NaN for what it lacks)."""
     nan = float("nan")
-    logged = "updates" in rec and "policy_version" in rec  # the distributed learner's lines
-    lag = float(rec["updates"]) - float(rec["policy_version"]) if logged else nan
+    if "policy_lag" in rec:  # an in-process run acted with a lagged policy (agent/loop.py)
+        lag = float(rec["policy_lag"])
+    elif "updates" in rec and "policy_version" in rec:  # the distributed learner's lines
+        lag = float(rec["updates"]) - float(rec["policy_version"])
+    else:
+        lag = nan
     success = float(bool(rec["success"])) if "success" in rec else nan
     return float(rec["return_ext"]), success, lag, float(rec.get("time", nan))
 

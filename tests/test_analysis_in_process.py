@@ -38,3 +38,19 @@ def test_an_in_process_run_is_a_run_directory_icac_plot_reads(
     blocked.write_text("")
     assert main([*argv, "--out", str(blocked / "run")]) == 2
     assert "cannot write the run directory" in capsys.readouterr().err
+
+
+def test_a_lagged_in_process_run_logs_its_policy_lag_for_icac_plot(
+    load_analysis: Callable[[str], ModuleType], tmp_path: Path, capsys
+) -> None:
+    main = load_analysis("in_process").main
+    overrides = tmp_path / "overrides.json"
+    overrides.write_text(json.dumps({"agent": {"rate": {"min_size": 1}}}))
+    out = tmp_path / "reach-sparse-icac-s1"
+    argv = ["--seed", "1", "--preset", "tiny", "--episodes", "6", "--config", str(overrides)]
+    assert main([*argv, "--out", str(out), "--policy-lag", "2"]) == 0
+    lags = load_run(out).train_lag.tolist()
+    assert lags[0] == 0 and max(lags) == 2 and all(0 <= lag <= 2 for lag in lags), lags
+    assert main([*argv, "--out", str(tmp_path / "other"), "--policy-lag", "-1"]) == 2
+    assert "--policy-lag must be 0 or more, got -1" in capsys.readouterr().err
+    assert not (tmp_path / "other").exists()
