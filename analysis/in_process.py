@@ -65,13 +65,6 @@ def add_train_arguments(p: argparse.ArgumentParser) -> None:
     add_run_arguments(p, algo="icac", algos=("icac", "cacla", "ddpg"))
     p.add_argument("--episodes", type=int, default=None, help="default: the config's 10,000")
     p.add_argument("--config", type=Path, default=None, help="JSON overrides, as icac-experiment")
-    p.add_argument(
-        "--policy-lag",
-        type=int,
-        default=0,
-        help="act each training episode with the policy this many updates old, as the "
-        "distributed system's workers do (about 4 with two workers; default 0: the latest)",
-    )
 
 
 def train(
@@ -100,6 +93,13 @@ def parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="in_process", description=__doc__.split("\n\n")[0])
     p.add_argument("--out", type=Path, required=True, help="run directory to create")
     add_train_arguments(p)
+    p.add_argument(
+        "--policy-lag",
+        type=int,
+        default=0,
+        help="act each training episode with the policy this many updates old, as the "
+        "distributed system's workers do (about 4 with two workers; default 0: the latest)",
+    )
     return p
 
 
