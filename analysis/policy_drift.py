@@ -114,7 +114,7 @@ def main(argv: list[str] | None = None) -> int:
         print(f"policy_drift: {err}", file=sys.stderr)
         return 2
     rows, sigma = measure_drift(cfg, args.lags)
-    print(f"exploration σ (action units): {np.round(sigma, 3).tolist()}")
+    print(f"exploration σ (action units): {[round(float(s), 3) for s in sigma]}")
     print("\n".join(summary(rows, args.bins)) or "no episode after max(--lags) updates")
     return 0
 
