@@ -61,9 +61,15 @@ def measure_drift(
     rows: list[tuple[int, int, float]] = []
     rollout = loop.rollout
 
-    def measured_rollout(*args: Any, **kwargs: Any) -> Episode:
-        episode = rollout(*args, **kwargs)
-        explore = args[3] if len(args) > 3 else kwargs["explore"]
+    def measured_rollout(
+        env_: Any,
+        actor_: ActorCore,
+        rng: np.random.Generator,
+        explore: bool,
+        options: dict[str, Any] | None = None,
+        seed: int | None = None,
+    ) -> Episode:
+        episode = rollout(env_, actor_, rng, explore, options, seed)
         if explore and learner.updates >= max(lags):
             frame = episode.obs[0]
             now = actor.act(frame, np.random.default_rng(0), False)

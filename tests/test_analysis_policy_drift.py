@@ -10,7 +10,7 @@ from types import ModuleType
 import pytest
 
 
-def test_the_drift_is_zero_before_training_and_grows_with_the_lag(
+def test_the_drift_is_positive_and_grows_with_the_lag(
     load_analysis: Callable[[str], ModuleType], tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
     drift = load_analysis("policy_drift")
