@@ -54,12 +54,13 @@ class DecodeError(Exception):
 
 
 def encode(msg: BaseModel, *, max_bytes: int | None = None) -> bytes:
-    """msgpack of the model as a plain map (an Array is a map of dtype, shape and data).
+    """msgpack of the model as a plain map (an Array is a map of dtype, shape and data); a field
+    that is None is left out (the wire has no nil).
 
     Raises ValueError if the payload exceeds ``max_bytes`` (default: the model's ``max_bytes``),
     since every receiver would reject it.
     """
-    payload = msgpack.packb(msg.model_dump(), use_bin_type=True)
+    payload = msgpack.packb(msg.model_dump(exclude_none=True), use_bin_type=True)
     limit = max_bytes if max_bytes is not None else getattr(msg, "max_bytes", None)
     if limit is not None and len(payload) > limit:
         raise ValueError(

@@ -11,6 +11,7 @@ from typing import Annotated, Any, ClassVar, Literal
 from pydantic import (
     AfterValidator,
     BaseModel,
+    BeforeValidator,
     ConfigDict,
     Field,
     StringConstraints,
@@ -43,6 +44,16 @@ Count = Annotated[int, Field(ge=0, le=INT64_MAX)]
 Rate = Annotated[float, Field(ge=0.0, allow_inf_nan=False)]
 Finite = Annotated[float, Field(allow_inf_nan=False)]
 Name = Annotated[str, AfterValidator(_name)]  # a key segment: worker ids and run names
+
+
+def _not_nil(value: Any) -> Any:
+    if value is None:
+        raise ValueError("nil is not a value on the wire: leave the field out")
+    return value
+
+
+# A count that may be left out (None in Python, absent on the wire; nil is rejected).
+OptionalCount = Annotated[Count | None, BeforeValidator(_not_nil)]
 WorkerKind = Literal["sim", "robot"]
 Algo = Literal["icac", "cacla", "ddpg"]
 Text = Annotated[str, StringConstraints(min_length=1, max_length=MAX_TEXT)]
@@ -105,11 +116,15 @@ class EpisodeMsg(Message):
 
 class AckMsg(Message):
     """Learner → worker on ``ack/<worker_id>``: the episode ``seq`` is stored, was already, or is
-    held (received, waiting for the rate limiter: keep it, resend only after the longest wait)."""
+    held (received, waiting for the rate limiter: keep it, resend only after the longest wait).
+
+    ``policy_version``: in a ``transport.sync`` run, the version of the policy trained on the
+    episode, which the worker acts its next episode with; absent otherwise."""
 
     worker_id: Name
     seq: Count
     status: Literal["stored", "duplicate", "held"]
+    policy_version: OptionalCount = None
 
 
 class PolicyMsg(Message):

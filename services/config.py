@@ -84,6 +84,10 @@ class TransportConfig(BaseModel):
     window: PositiveInt = 2  # unacked episodes a worker may have in flight: the back-pressure
     resend_after_s: float = Field(5.0, gt=0)  # first resend of an unacked episode
     max_resend_after_s: float = Field(30.0, gt=0)  # backoff cap
+    # Algorithm 1's loop through the system: the learner acks an episode only after the updates
+    # it owes, with the policy they made, and the worker acts its next episode with that policy
+    # (each worker waits for its ack whatever the window). One worker: policy lag 0.
+    sync: bool = False
 
 
 DEFAULT_RUN = "icac"  # the run name, the Zenoh key prefix icac/<run>/

@@ -7,7 +7,8 @@ store one pending episode (when the rate limiter allows an insert) or train one 
 
 Storing an episode: score (φ, ITM, r_int) → append to the episode log (fsync) → replay insert →
 ``episode`` metrics line → ack. A crash after the ack therefore loses nothing, and ``--resume``
-rebuilds the replay from the log.
+rebuilds the replay from the log. With ``transport.sync`` the ack waits until the updates the
+episode is owed are done and carries the version of the policy they made (Algorithm 1's loop).
 """
 
 from __future__ import annotations
@@ -107,6 +108,7 @@ class LearnerService:
         self.workers: dict[str, str] = {}  # alive worker id → role (sim | robot)
         self._pinned: dict[int, bytes] = {}  # eval policy versions still to be served
         self._latest: tuple[int, bytes] | None = None
+        self._acks_after_training: list[EpisodeMsg] = []  # transport.sync: stored, ack waits
         if resume:
             self._resume()
         self.log = EpisodeLog(self.run_dir)
@@ -158,6 +160,8 @@ class LearnerService:
     def step(self) -> bool:
         """One loop turn; returns False when there was nothing to do (the caller may sleep)."""
         busy = self._answer_queries()
+        if self._acks_after_training and not self.core.can_train():
+            self._ack_trained()
         busy |= self._track_liveliness()
         busy |= self._take_eval_results()
         self._take_stats()
@@ -180,6 +184,8 @@ class LearnerService:
         finally:
             self.checkpoint()
             self.publish_policy()
+            if self._acks_after_training:
+                self._ack_trained()
         if self.done:
             self._emit(
                 "event", what="finished", episodes=self.stored_episodes, updates=self.core.updates
@@ -217,7 +223,8 @@ class LearnerService:
         validate_key(self.keys, key, "episode", msg.worker_id)
         _, _, rewards = validate_episode(msg, self.spec)
         if self.seqs.is_stored(msg.worker_id, msg.seq):
-            self._ack(msg, "duplicate")
+            if not _holds(self._acks_after_training, msg):  # else its ack follows the training
+                self._ack(msg, "duplicate")
             return None
         if self._is_pending(msg) or not self.core.can_insert(rewards.shape[0]):
             self._ack(msg, "held")  # the worker keeps it and backs off its resends
@@ -226,7 +233,7 @@ class LearnerService:
         return _Pending(msg, episode_of(msg))
 
     def _is_pending(self, msg: EpisodeMsg) -> bool:
-        return any(p.msg.worker_id == msg.worker_id and p.msg.seq == msg.seq for p in self.pending)
+        return _holds([p.msg for p in self.pending], msg)
 
     def _store(self, pending: _Pending) -> None:
         """Score → durable log → replay → metrics line → ack (in this order, module doc)."""
@@ -255,7 +262,10 @@ class LearnerService:
         )
         for observer in self.observers:
             observer.on_episode(record, pending.episode, self)
-        self._ack(msg, "stored")
+        if self.cfg.transport.sync:
+            self._acks_after_training.append(msg)  # acked once its updates are done (step)
+        else:
+            self._ack(msg, "stored")
         self._after_stored()
 
     def _after_stored(self) -> None:
@@ -265,9 +275,18 @@ class LearnerService:
         if self.stored_episodes % self.cfg.schedule.checkpoint_every == 0:
             self.checkpoint()
 
-    def _ack(self, msg: EpisodeMsg, status: str) -> None:
-        ack = AckMsg(worker_id=msg.worker_id, seq=msg.seq, status=status)
+    def _ack(self, msg: EpisodeMsg, status: str, policy_version: int | None = None) -> None:
+        named = {} if policy_version is None else {"policy_version": policy_version}
+        ack = AckMsg(worker_id=msg.worker_id, seq=msg.seq, status=status, **named)
         self.session.put(self.keys.ack(msg.worker_id), encode(ack), **RELIABLE)
+
+    def _ack_trained(self) -> None:
+        """transport.sync: publish the policy trained on the stored episodes, then ack them with
+        its version, which their workers act their next episodes with (Algorithm 1's loop)."""
+        self.publish_policy()
+        for msg in self._acks_after_training:
+            self._ack(msg, "stored", policy_version=self.core.updates)
+        self._acks_after_training.clear()
 
     def _itm_nodes(self) -> int:
         return 0 if self.core.intrinsic is None else self.core.intrinsic.num_nodes
@@ -514,6 +533,11 @@ class LearnerService:
         self.core.load_state_dict(ckpt["core"])
         self.schedule.load_state_dict(ckpt["schedule"])
         self._pinned = dict(ckpt["pinned"])
+
+
+def _holds(msgs: Sequence[EpisodeMsg], msg: EpisodeMsg) -> bool:
+    """Whether ``msgs`` has the episode (worker id, seq) of ``msg``."""
+    return any(m.worker_id == msg.worker_id and m.seq == msg.seq for m in msgs)
 
 
 def _eval_request(trial: EvalTrial, worker: str) -> EvalRequestMsg:

@@ -10,7 +10,8 @@ A worker adds only its environment and its cycle:
 Delivery is at-least-once (protocol/README.md): an episode stays in the outbox until its ack; it is
 resent after ``resend_after_s`` with exponential backoff; at most ``window`` are unacked, and
 ``submit`` blocks while the window is full, which is what holds a worker back when the learner is
-behind on training.
+behind on training. With ``transport.sync`` it blocks until the episode is acked and the policy
+the ack names (trained on the episode) is loaded: Algorithm 1's act–store–train loop.
 """
 
 from __future__ import annotations
@@ -96,6 +97,7 @@ class WorkerRuntime:
         self.actor: ActorCore | None = None
         self.learner_present = False
         self._seq = outbox.next_seq()
+        self._acked_version = -1  # the newest policy version an ack named (transport.sync)
         self._unacked: dict[int, _Unacked] = {}
         self._eval_queue: deque[EvalRequestMsg] = deque()
         k = self.keys
@@ -190,13 +192,43 @@ class WorkerRuntime:
         self._send(seq, payload)
         self.counters.episodes += 1
         self.counters.env_steps += episode.length
-        while len(self.outbox) >= self.transport.window and not should_stop():
-            if self._eval_waiting():  # a test trial must not wait behind training acks
+        sync = self.transport.sync
+        while len(self.outbox) >= (1 if sync else self.transport.window) and not should_stop():
+            if self._eval_waiting() and not sync:  # a test trial must not wait behind training acks
                 break
             if not self.pump():
                 time.sleep(0.002)
         self.pump()
+        if sync:
+            self._await_trained_policy(should_stop)
         return seq
+
+    def _await_trained_policy(self, should_stop: StopFn) -> None:
+        """transport.sync: load the policy the last ack named before acting again; asks the
+        learner for it each second, and acts with what it has after ``max_resend_after_s``."""
+        assert self.actor is not None
+        deadline = self.clock() + self.transport.max_resend_after_s
+        ask_at = self.clock() + 1.0
+        while self.actor.version < self._acked_version and not should_stop():
+            if self.refresh_policy():
+                continue
+            now = self.clock()
+            if now >= deadline:
+                log.warning(
+                    "policy %d named by an ack did not arrive in %.0f s; acting with policy %d",
+                    self._acked_version,
+                    self.transport.max_resend_after_s,
+                    self.actor.version,
+                )
+                self._acked_version = self.actor.version  # e.g. a learner resumed from before it
+                return
+            if now >= ask_at:
+                msg = self._get_policy(None)
+                if msg is not None:
+                    self._apply(msg)
+                ask_at = now + 1.0
+            else:
+                time.sleep(0.001)
 
     def pump(self) -> bool:
         """Take acks, note the learner coming and going, resend what timed out."""
@@ -347,6 +379,8 @@ class WorkerRuntime:
                     state.sent_at, state.backoff = self.clock(), self.transport.max_resend_after_s
             elif self.outbox.remove(ack.seq):
                 self._unacked.pop(ack.seq, None)
+                if ack.policy_version is not None:
+                    self._acked_version = max(self._acked_version, ack.policy_version)
         return busy
 
     def _watch_learner(self) -> bool:

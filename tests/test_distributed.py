@@ -96,6 +96,7 @@ def test_learner_and_two_workers_train_and_apply_new_policies(tmp_path, endpoint
         assert all(r["source"] == "sim" for r in recs)
     lags = [r["updates"] - r["policy_version"] for r in episodes]  # how stale the acting policy was
     assert min(lags) >= 0 and max(r["updates"] for r in episodes) > 0
+    assert max(lags) > 0  # two workers, window 2: acting behind the learner (not a sync run)
     assert [r["updates"] for r in episodes] == sorted(r["updates"] for r in episodes)
     updates = metrics(run, "update")
     assert updates and updates[-1]["updates"] > 0
@@ -108,6 +109,21 @@ def test_learner_and_two_workers_train_and_apply_new_policies(tmp_path, endpoint
     assert sorted(_logged(run)) == sorted((r["worker"], r["seq"]) for r in episodes)
     config = json.loads((run / "config.json").read_text())
     assert config["env"]["name"] == "dot" and config["schedule"]["episodes"] == 60
+
+
+def test_sync_run_acts_each_episode_with_the_policy_trained_on_the_last(tmp_path, endpoint, procs):
+    """transport.sync with one worker is Algorithm 1's loop: no episode acted behind the learner."""
+    run = tmp_path / "run"
+    sync = {"transport": {**FAST_SCHEDULE["transport"], "sync": True, "window": 2}}
+    _start_learner(procs, "learner", run, endpoint, 60, _config(tmp_path, sync))
+    _start_worker(procs, "w1", endpoint)
+    assert procs.wait("learner", 300) == 0, procs.log("learner")
+    episodes = metrics(run, "episode")
+    assert len(episodes) == 60 and [r["seq"] for r in episodes] == list(range(60))
+    trained = [r for r in episodes if r["updates"] > 0]
+    assert len(trained) > 20 and len({r["policy_version"] for r in trained}) > 20
+    assert [r["updates"] - r["policy_version"] for r in trained] == [0] * len(trained)
+    assert len(metrics(run, "eval")) == 3  # test trials still run between the episodes
 
 
 def test_worker_started_before_the_learner_waits_then_joins(tmp_path, endpoint, procs):

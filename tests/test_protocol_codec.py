@@ -106,6 +106,7 @@ SAMPLES: list[Message] = [
     ACK,
     AckMsg(worker_id="nico", seq=0, status="duplicate"),
     AckMsg(worker_id="nico", seq=1, status="held"),
+    AckMsg(worker_id="sim-0", seq=6, status="stored", policy_version=12),  # a sync run's
     policy(),
     eval_request(),
     eval_result(),
@@ -313,6 +314,7 @@ def test_schema_version_wins_over_other_errors_and_is_checked_nested() -> None:
         (ACK, {"seq": 5.0}),  # nor from float
         (ACK, {"seq": True}),  # nor from bool
         (ACK, {"status": "lost"}),
+        (ACK, {"policy_version": None}),  # nil: an absent field is left out
         (episode(), {"terminated": 1}),
         (episode(), {"env_steps_per_s": "fast"}),
         (policy(), {"algo": "ppo"}),

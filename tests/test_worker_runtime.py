@@ -1,16 +1,23 @@
-"""The shared worker runtime against a hand-driven learner: join, held and stored acks, resends."""
+"""The shared worker runtime against a hand-driven learner: join, held and stored acks, resends,
+sync runs' wait for the acked policy."""
 
 from __future__ import annotations
+
+import dataclasses
+import logging
+import threading
 
 import numpy as np
 from conftest import wait_for
 
 from icac.agent.actor_core import ActorCore
 from icac.agent.episode import Episode
+from icac.agent.learner_core import LearnerCore
 from icac.protocol.codec import decode, encode
 from icac.protocol.keys import Keys
 from icac.protocol.messages import AckMsg, EpisodeMsg, HelloMsg, WelcomeMsg
-from icac.services.config import build_config
+from icac.services.config import RunConfig, build_config
+from icac.services.learner import LearnerService
 from icac.services.outbox import MemoryOutbox
 from icac.services.transport import RELIABLE
 from icac.services.worker_runtime import WorkerRuntime
@@ -24,6 +31,16 @@ class FakeClock:
 
     def __call__(self) -> float:
         return self.now
+
+
+def _episode(cfg: RunConfig, rng: np.random.Generator) -> Episode:
+    return Episode(
+        rng.integers(0, 255, (3, *cfg.obs_shape), dtype=np.uint8),
+        rng.uniform(-1, 1, (2, 2)).astype(np.float32),
+        np.zeros(2, dtype=np.float32),
+        terminated=False,
+        success=False,
+    )
 
 
 def test_held_ack_keeps_the_episode_and_backs_off_until_the_stored_ack(endpoint, session_factory):
@@ -48,14 +65,7 @@ def test_held_ack_keeps_the_episode_and_backs_off_until_the_stored_ack(endpoint,
         cfg = runtime.join(lambda: False)
         assert cfg == CFG
         runtime.attach(ActorCore(cfg.agent, cfg.obs_shape, 2, np.full(2, 90.0)))
-        rng = np.random.default_rng(0)
-        episode = Episode(
-            rng.integers(0, 255, (3, *cfg.obs_shape), dtype=np.uint8),
-            rng.uniform(-1, 1, (2, 2)).astype(np.float32),
-            np.zeros(2, dtype=np.float32),
-            terminated=False,
-            success=False,
-        )
+        episode = _episode(cfg, np.random.default_rng(0))
         assert runtime.submit(episode, truncated=True, should_stop=lambda: False) == 3
         wait_for(lambda: len(received) == 1, 10, "the episode")
 
@@ -79,3 +89,80 @@ def test_held_ack_keeps_the_episode_and_backs_off_until_the_stored_ack(endpoint,
         runtime.close()
         sub.undeclare()
         queryable.undeclare()
+
+
+def test_sync_submit_waits_for_the_acked_policy_asks_for_it_and_gives_up_late(
+    endpoint, session_factory, caplog
+):
+    """transport.sync: submit returns only once the policy the ack names is loaded; a policy
+    that never comes holds the worker for max_resend_after_s, then it acts with its own."""
+    cfg = RunConfig.model_validate(
+        CFG.model_dump() | {"transport": {"sync": True, "window": 2, "max_resend_after_s": 1.5}}
+    )
+    keys = Keys("icac")
+    learner = session_factory(listen=(endpoint,))
+    received: list[EpisodeMsg] = []
+    snapshot = LearnerCore(cfg.agent, cfg.obs_shape, 2).policy_snapshot()
+    served = {"version": 0}  # what the policy queryable answers; nothing is published
+
+    def answer_hello(query) -> None:
+        welcome = WelcomeMsg(run="icac", next_seq=0, policy_version=0, config_json=cfg.to_json())
+        query.reply(keys.hello, encode(welcome))
+
+    def answer_policy(query) -> None:
+        version = dataclasses.replace(snapshot, version=served["version"])
+        query.reply(keys.policy, LearnerService._encode_policy(version))
+
+    queryables = [
+        learner.declare_queryable(keys.hello, answer_hello),
+        learner.declare_queryable(keys.policy, answer_policy),
+    ]
+    sub = learner.declare_subscriber(
+        keys.episode("w9"), lambda s: received.append(decode(s.payload.to_bytes(), EpisodeMsg))
+    )
+    runtime = WorkerRuntime(
+        session_factory(connect=(endpoint,)), "icac", "w9", "sim", MemoryOutbox()
+    )
+    try:
+        runtime.join(lambda: False)
+        actor = ActorCore(cfg.agent, cfg.obs_shape, 2, np.full(2, 90.0))
+        runtime.attach(actor)
+        runtime.fetch_policy(lambda: False)
+        rng = np.random.default_rng(0)
+
+        def submit_in_thread() -> threading.Thread:
+            thread = threading.Thread(
+                target=runtime.submit,
+                args=(_episode(cfg, rng),),
+                kwargs={"truncated": True, "should_stop": lambda: False},
+            )
+            thread.start()
+            return thread
+
+        def ack(seq: int, version: int) -> None:
+            msg = AckMsg(worker_id="w9", seq=seq, status="stored", policy_version=version)
+            learner.put(keys.ack("w9"), encode(msg), **RELIABLE)
+
+        thread = submit_in_thread()  # window 2, but a sync run waits for each ack
+        wait_for(lambda: len(received) == 1, 10, "the first episode")
+        thread.join(0.5)
+        assert thread.is_alive(), "submit returned before the ack"
+        served["version"] = 3
+        ack(0, 3)
+        thread.join(10)
+        assert not thread.is_alive() and actor.version == 3  # asked the learner for it
+
+        with caplog.at_level(logging.WARNING, logger="icac.services.worker_runtime"):
+            thread = submit_in_thread()
+            wait_for(lambda: len(received) == 2, 10, "the second episode")
+            ack(1, 9)  # a version the learner never serves
+            thread.join(0.5)
+            assert thread.is_alive(), "submit returned before policy 9 or the time limit"
+            thread.join(10)
+        assert not thread.is_alive() and actor.version == 3
+        assert "policy 9 named by an ack did not arrive" in caplog.text
+    finally:
+        runtime.close()
+        sub.undeclare()
+        for queryable in queryables:
+            queryable.undeclare()
