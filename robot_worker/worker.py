@@ -35,6 +35,7 @@ def run_robot_worker(
 
     sent = 0
     while not should_stop() and (episodes is None or sent < episodes):
+        runtime.ready_to_act(should_stop)  # transport.sync (no test trials come to a robot)
         runtime.refresh_policy()
         episode = runner.episode(
             lambda obs: actor.act(obs, runner.rng, explore=True), learner_present, should_stop

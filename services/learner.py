@@ -108,7 +108,8 @@ class LearnerService:
         self.workers: dict[str, str] = {}  # alive worker id → role (sim | robot)
         self._pinned: dict[int, bytes] = {}  # eval policy versions still to be served
         self._latest: tuple[int, bytes] | None = None
-        self._acks_after_training: list[EpisodeMsg] = []  # transport.sync: stored, ack waits
+        # transport.sync: stored episodes (and the count they made) whose ack waits for training
+        self._acks_after_training: list[tuple[EpisodeMsg, int]] = []
         if resume:
             self._resume()
         self.log = EpisodeLog(self.run_dir)
@@ -154,6 +155,7 @@ class LearnerService:
         return (
             self.stored_episodes >= self.cfg.schedule.episodes
             and not self.core.can_train()
+            and not self._acks_after_training
             and self.schedule.pending == 0
         )
 
@@ -223,7 +225,7 @@ class LearnerService:
         validate_key(self.keys, key, "episode", msg.worker_id)
         _, _, rewards = validate_episode(msg, self.spec)
         if self.seqs.is_stored(msg.worker_id, msg.seq):
-            if not _holds(self._acks_after_training, msg):  # else its ack follows the training
+            if not _holds([m for m, _ in self._acks_after_training], msg):  # its ack will follow
                 self._ack(msg, "duplicate")
             return None
         if self._is_pending(msg) or not self.core.can_insert(rewards.shape[0]):
@@ -262,17 +264,18 @@ class LearnerService:
         )
         for observer in self.observers:
             observer.on_episode(record, pending.episode, self)
-        if self.cfg.transport.sync:
-            self._acks_after_training.append(msg)  # acked once its updates are done (step)
+        if self.cfg.transport.sync:  # acked, and its test trial pinned, after its updates (step)
+            self._acks_after_training.append((msg, self.stored_episodes))
         else:
             self._ack(msg, "stored")
-        self._after_stored()
+            self._after_stored(self.stored_episodes)
 
-    def _after_stored(self) -> None:
-        trial = self.schedule.on_training_episodes(self.stored_episodes, self.core.updates)
+    def _after_stored(self, episodes: int) -> None:
+        """The test trial due at ``episodes`` stored episodes (the policy now), a checkpoint."""
+        trial = self.schedule.on_training_episodes(episodes, self.core.updates)
         if trial is not None:
             self._pinned[trial.policy_version] = self._encode_policy(self.core.policy_snapshot())
-        if self.stored_episodes % self.cfg.schedule.checkpoint_every == 0:
+        if episodes % self.cfg.schedule.checkpoint_every == 0:
             self.checkpoint()
 
     def _ack(self, msg: EpisodeMsg, status: str, policy_version: int | None = None) -> None:
@@ -281,11 +284,13 @@ class LearnerService:
         self.session.put(self.keys.ack(msg.worker_id), encode(ack), **RELIABLE)
 
     def _ack_trained(self) -> None:
-        """transport.sync: publish the policy trained on the stored episodes, then ack them with
-        its version, which their workers act their next episodes with (Algorithm 1's loop)."""
+        """transport.sync: publish the policy trained on the stored episodes, ack them with its
+        version, which their workers act their next episodes with, and test it where a trial is
+        due (Algorithm 1's loop: act, store, train, test)."""
         self.publish_policy()
-        for msg in self._acks_after_training:
+        for msg, episodes in self._acks_after_training:
             self._ack(msg, "stored", policy_version=self.core.updates)
+            self._after_stored(episodes)
         self._acks_after_training.clear()
 
     def _itm_nodes(self) -> int:

@@ -5,13 +5,15 @@ A worker adds only its environment and its cycle:
     runtime = WorkerRuntime(session, run, worker_id, "sim", MemoryOutbox())
     cfg = runtime.join(stop)                      # waits for a learner, takes its RunConfig
     runtime.attach(ActorCore(cfg.agent, ...))     # then fetch_policy(stop)
-    loop: runtime.next_eval() / runtime.refresh_policy() / act / runtime.submit(episode, stop)
+    loop: runtime.next_eval() / runtime.ready_to_act(stop) / runtime.refresh_policy() / act /
+          runtime.submit(episode, stop)
 
 Delivery is at-least-once (protocol/README.md): an episode stays in the outbox until its ack; it is
 resent after ``resend_after_s`` with exponential backoff; at most ``window`` are unacked, and
 ``submit`` blocks while the window is full, which is what holds a worker back when the learner is
-behind on training. With ``transport.sync`` it blocks until the episode is acked and the policy
-the ack names (trained on the episode) is loaded: Algorithm 1's act–store–train loop.
+behind on training. With ``transport.sync``, ``ready_to_act`` (before each training episode)
+waits until every sent episode is acked and the policy the acks name (trained on them) is
+loaded: Algorithm 1's act–store–train loop.
 """
 
 from __future__ import annotations
@@ -192,16 +194,29 @@ class WorkerRuntime:
         self._send(seq, payload)
         self.counters.episodes += 1
         self.counters.env_steps += episode.length
-        sync = self.transport.sync
-        while len(self.outbox) >= (1 if sync else self.transport.window) and not should_stop():
-            if self._eval_waiting() and not sync:  # a test trial must not wait behind training acks
+        while len(self.outbox) >= self.transport.window and not should_stop():
+            if self._eval_waiting():  # a test trial must not wait behind training acks
                 break
             if not self.pump():
                 time.sleep(0.002)
         self.pump()
-        if sync:
-            self._await_trained_policy(should_stop)
         return seq
+
+    def ready_to_act(self, should_stop: StopFn) -> bool:
+        """Whether the next training episode may start; True at once unless ``transport.sync``.
+
+        Sync: waits until every sent episode is acked and the policy the acks name is loaded;
+        False when a test trial came first (run it, then ask again) or on stop.
+        """
+        if not self.transport.sync:
+            return True
+        while len(self.outbox) and not should_stop():
+            if self._eval_waiting():
+                return False
+            if not self.pump():
+                time.sleep(0.002)
+        self._await_trained_policy(should_stop)
+        return not should_stop()
 
     def _await_trained_policy(self, should_stop: StopFn) -> None:
         """transport.sync: load the policy the last ack named before acting again; asks the

@@ -50,6 +50,8 @@ def run_sim_worker(
         if request is not None:
             run_trial(runtime, cfg, env, request, rng)
             continue
+        if not runtime.ready_to_act(should_stop):  # transport.sync: a test trial came first
+            continue
         runtime.refresh_policy()
         episode = rollout(env, actor, rng, explore=True, seed=seed)
         seed = None  # seed the env once; later resets continue its stream

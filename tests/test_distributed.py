@@ -17,8 +17,10 @@ from icac.agent.actor_core import ActorCore
 from icac.agent.learner_core import LearnerCore
 from icac.agent.loop import run_in_process
 from icac.agent.presets import preset
+from icac.services.config import RunConfig
 from icac.services.episode_log import EpisodeLog
 from icac.sim_workers.dot import DotEnv
+from icac.sim_workers.worker import worker_rng
 
 LEARNER = "icac.services.learner_cli"
 WORKER = "icac.sim_workers.cli"
@@ -124,6 +126,45 @@ def test_sync_run_acts_each_episode_with_the_policy_trained_on_the_last(tmp_path
     assert len(trained) > 20 and len({r["policy_version"] for r in trained}) > 20
     assert [r["updates"] - r["policy_version"] for r in trained] == [0] * len(trained)
     assert len(metrics(run, "eval")) == 3  # test trials still run between the episodes
+
+
+def test_sync_run_is_the_in_process_loop_bit_for_bit(tmp_path, endpoint, procs):
+    """transport.sync with one worker, and the in-process loop given that worker's random
+    stream and the run's config: the same episodes, r_int and test trials, float for float."""
+    run = tmp_path / "run"
+    sync = {"transport": {**FAST_SCHEDULE["transport"], "sync": True}}
+    _start_learner(procs, "learner", run, endpoint, 60, _config(tmp_path, sync))
+    _start_worker(procs, "w1", endpoint)
+    assert procs.wait("learner", 300) == 0, procs.log("learner")
+    remote = metrics(run, "episode")
+    cfg = RunConfig.model_validate_json((run / "config.json").read_text())
+    env = DotEnv()
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)  # as the learner's --threads 1 and the worker's default
+    try:
+        learner = LearnerCore(cfg.agent, cfg.obs_shape, 2)
+        actor = ActorCore(cfg.agent, cfg.obs_shape, 2, env.action_scale_deg)
+        records = run_in_process(
+            env,
+            learner,
+            actor,
+            60,
+            worker_rng(cfg, "w1"),
+            eval_every=cfg.schedule.eval_every,
+            eval_episodes=cfg.schedule.eval_episodes,
+        )
+    finally:
+        torch.set_num_threads(threads)
+    local = [r for r in records if r["kind"] == "episode"]
+    assert sum(r["updates"] > 0 for r in remote) > 20  # the learner trained along the way
+    for key, local_key in (
+        ("return_ext", "return_ext"),
+        ("return_int", "return_int"),
+        ("steps", "length"),
+    ):
+        assert [r[key] for r in remote] == [r[local_key] for r in local], key
+    local_tests = [r["returns"] for r in records if r["kind"] == "eval"]
+    assert [e["returns"] for e in metrics(run, "eval")] == local_tests
 
 
 def test_worker_started_before_the_learner_waits_then_joins(tmp_path, endpoint, procs):

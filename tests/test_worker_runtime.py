@@ -91,11 +91,11 @@ def test_held_ack_keeps_the_episode_and_backs_off_until_the_stored_ack(endpoint,
         queryable.undeclare()
 
 
-def test_sync_submit_waits_for_the_acked_policy_asks_for_it_and_gives_up_late(
+def test_sync_worker_waits_for_the_acked_policy_asks_for_it_and_gives_up_late(
     endpoint, session_factory, caplog
 ):
-    """transport.sync: submit returns only once the policy the ack names is loaded; a policy
-    that never comes holds the worker for max_resend_after_s, then it acts with its own."""
+    """transport.sync: ready_to_act returns only once the policy the ack names is loaded; a
+    policy that never comes holds the worker for max_resend_after_s, then it acts with its own."""
     cfg = RunConfig.model_validate(
         CFG.model_dump() | {"transport": {"sync": True, "window": 2, "max_resend_after_s": 1.5}}
     )
@@ -131,11 +131,11 @@ def test_sync_submit_waits_for_the_acked_policy_asks_for_it_and_gives_up_late(
         rng = np.random.default_rng(0)
 
         def submit_in_thread() -> threading.Thread:
-            thread = threading.Thread(
-                target=runtime.submit,
-                args=(_episode(cfg, rng),),
-                kwargs={"truncated": True, "should_stop": lambda: False},
-            )
+            def submit_then_wait() -> None:
+                runtime.submit(_episode(cfg, rng), truncated=True, should_stop=lambda: False)
+                assert runtime.ready_to_act(lambda: False)
+
+            thread = threading.Thread(target=submit_then_wait)
             thread.start()
             return thread
 
@@ -143,10 +143,10 @@ def test_sync_submit_waits_for_the_acked_policy_asks_for_it_and_gives_up_late(
             msg = AckMsg(worker_id="w9", seq=seq, status="stored", policy_version=version)
             learner.put(keys.ack("w9"), encode(msg), **RELIABLE)
 
-        thread = submit_in_thread()  # window 2, but a sync run waits for each ack
+        thread = submit_in_thread()  # window 2, but a sync run waits for each ack to act
         wait_for(lambda: len(received) == 1, 10, "the first episode")
         thread.join(0.5)
-        assert thread.is_alive(), "submit returned before the ack"
+        assert thread.is_alive(), "ready to act before the ack"
         served["version"] = 3
         ack(0, 3)
         thread.join(10)
@@ -157,7 +157,7 @@ def test_sync_submit_waits_for_the_acked_policy_asks_for_it_and_gives_up_late(
             wait_for(lambda: len(received) == 2, 10, "the second episode")
             ack(1, 9)  # a version the learner never serves
             thread.join(0.5)
-            assert thread.is_alive(), "submit returned before policy 9 or the time limit"
+            assert thread.is_alive(), "ready before policy 9 or the time limit"
             thread.join(10)
         assert not thread.is_alive() and actor.version == 3
         assert "policy 9 named by an ack did not arrive" in caplog.text
