@@ -113,30 +113,21 @@ def test_learner_and_two_workers_train_and_apply_new_policies(tmp_path, endpoint
     assert config["env"]["name"] == "dot" and config["schedule"]["episodes"] == 60
 
 
-def test_sync_run_acts_each_episode_with_the_policy_trained_on_the_last(tmp_path, endpoint, procs):
-    """transport.sync with one worker is Algorithm 1's loop: no episode acted behind the learner."""
+def test_sync_run_acts_with_the_newest_policy_and_is_the_in_process_loop(tmp_path, endpoint, procs):
+    """transport.sync with one worker is Algorithm 1's loop: no episode acted behind the
+    learner, and the in-process loop given that worker's random stream and the run's config
+    makes the same episodes, r_int and test trials, float for float."""
     run = tmp_path / "run"
     sync = {"transport": {**FAST_SCHEDULE["transport"], "sync": True, "window": 2}}
     _start_learner(procs, "learner", run, endpoint, 60, _config(tmp_path, sync))
     _start_worker(procs, "w1", endpoint)
     assert procs.wait("learner", 300) == 0, procs.log("learner")
-    episodes = metrics(run, "episode")
-    assert len(episodes) == 60 and [r["seq"] for r in episodes] == list(range(60))
-    trained = [r for r in episodes if r["updates"] > 0]
+    remote = metrics(run, "episode")
+    assert len(remote) == 60 and [r["seq"] for r in remote] == list(range(60))
+    trained = [r for r in remote if r["updates"] > 0]
     assert len(trained) > 20 and len({r["policy_version"] for r in trained}) > 20
     assert [r["updates"] - r["policy_version"] for r in trained] == [0] * len(trained)
     assert len(metrics(run, "eval")) == 3  # test trials still run between the episodes
-
-
-def test_sync_run_is_the_in_process_loop_bit_for_bit(tmp_path, endpoint, procs):
-    """transport.sync with one worker, and the in-process loop given that worker's random
-    stream and the run's config: the same episodes, r_int and test trials, float for float."""
-    run = tmp_path / "run"
-    sync = {"transport": {**FAST_SCHEDULE["transport"], "sync": True}}
-    _start_learner(procs, "learner", run, endpoint, 60, _config(tmp_path, sync))
-    _start_worker(procs, "w1", endpoint)
-    assert procs.wait("learner", 300) == 0, procs.log("learner")
-    remote = metrics(run, "episode")
     cfg = RunConfig.model_validate_json((run / "config.json").read_text())
     env = DotEnv()
     threads = torch.get_num_threads()
@@ -156,7 +147,6 @@ def test_sync_run_is_the_in_process_loop_bit_for_bit(tmp_path, endpoint, procs):
     finally:
         torch.set_num_threads(threads)
     local = [r for r in records if r["kind"] == "episode"]
-    assert sum(r["updates"] > 0 for r in remote) > 20  # the learner trained along the way
     for key, local_key in (
         ("return_ext", "return_ext"),
         ("return_int", "return_int"),
