@@ -525,6 +525,7 @@ class LearnerService:
                 f"the checkpoint counts {n_ckpt} episodes but the log holds only "
                 f"{self.stored_episodes}: the run directory is damaged"
             )
+        self._pin_trials_due_past_the_checkpoint()
         self._emit(
             "event",
             what="resumed",
@@ -533,6 +534,21 @@ class LearnerService:
             from_checkpoint=ckpt is not None,
         )
         log.info("resumed at %d episodes, %d updates", self.stored_episodes, self.core.updates)
+
+    def _pin_trials_due_past_the_checkpoint(self) -> None:
+        """A trial that fell due in the log past the checkpoint names the policy resumed here
+        (no update runs while resuming); keep it for that trial as ``_after_stored`` would, or
+        the worker's query for it fails once training moves on and the run never finishes."""
+        unpinned = self.schedule.pinned_versions - self._pinned.keys()
+        if not unpinned:
+            return
+        if unpinned != {self.core.updates}:
+            raise RuntimeError(
+                f"test trials name policies {sorted(unpinned)} that neither the checkpoint "
+                f"keeps nor the resumed learner (at {self.core.updates} updates) has: the run "
+                "directory is damaged"
+            )
+        self._pinned[self.core.updates] = self._encode_policy(self.core.policy_snapshot())
 
     def _load_checkpoint_state(self, ckpt: dict) -> None:
         self.core.load_state_dict(ckpt["core"])

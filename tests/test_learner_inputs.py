@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import shutil
 import threading
 from collections.abc import Iterator
 from contextlib import contextmanager
@@ -16,7 +17,7 @@ from conftest import metrics, wait_for
 from icac.protocol.arrays import Array
 from icac.protocol.codec import decode, encode
 from icac.protocol.keys import Keys
-from icac.protocol.messages import AckMsg, EpisodeMsg, HelloMsg, WelcomeMsg
+from icac.protocol.messages import AckMsg, EpisodeMsg, HelloMsg, PolicyMsg, WelcomeMsg
 from icac.services.config import RunConfig, build_config
 from icac.services.learner import LearnerService
 from icac.services.transport import RELIABLE, Endpoints, open_session
@@ -222,3 +223,32 @@ def test_random_bytes_on_every_key_leave_the_learner_healthy(learner, worker):
     wait_for(lambda: any(a.seq == 0 and a.status == "stored" for a in acks.got), 60, "the ack")
     assert learner.stored_episodes == 1
     assert sum(learner.rejects.counts.values()) >= len(blobs)
+
+
+def test_a_test_trial_due_past_the_checkpoint_is_served_after_resume(
+    tmp_path, endpoint, worker, session_factory
+):
+    cfg = CONFIG.model_copy(deep=True)
+    cfg.schedule.eval_every = 2
+    cfg.schedule.checkpoint_every = 1000
+    cfg.agent.rate.min_size = 1
+    run_dir = tmp_path / "run"
+    keys = Keys("icac")
+    with running_learner(cfg, run_dir, endpoint):
+        _hello(worker, keys)
+        acks = _Acks(worker, keys)
+        for seq in range(2):
+            worker.put(keys.episode("w9"), encode(_episode(seq)), **RELIABLE)
+        acks.wait(2)
+    shutil.rmtree(run_dir / "checkpoints")  # a crash before the first checkpoint: the log only
+    with running_learner(cfg, run_dir, endpoint, resume=True) as resumed:
+        (version,) = resumed.schedule.pinned_versions  # the trial at 2 episodes, due again
+        wait_for(lambda: resumed.core.updates > version, 120, "training past the trial's policy")
+        evaluator = session_factory(connect=(endpoint,))  # as the worker the trial goes to
+        (reply,) = wait_for(
+            lambda: list(evaluator.get(f"{keys.policy}?version={version}", timeout=5.0)),
+            30,
+            "a reply to the policy query",
+        )
+    assert reply.ok is not None, reply.err.payload.to_string()
+    assert decode(reply.ok.payload.to_bytes(), PolicyMsg).version == version
