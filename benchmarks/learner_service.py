@@ -85,6 +85,8 @@ def update_times(metrics: Path) -> list[tuple[float, int]]:
 def service_rate(args: argparse.Namespace, work: Path) -> float:
     endpoint = f"unixsock-stream/{tempfile.gettempdir()}/icac-ls-{uuid.uuid4().hex[:8]}.sock"
     run_dir = work / "run"
+    override = work / "override.json"
+    override.write_text(json.dumps({"transport": {"sync": False}}))  # the workers run free
     learner_cli = ["-m", "icac.services.learner_cli"]
     if args.profile:
         learner_cli = ["-m", "cProfile", "-o", str(work / "learner.prof"), *learner_cli]
@@ -94,6 +96,7 @@ def service_rate(args: argparse.Namespace, work: Path) -> float:
                 *learner_cli,
                 *("--run-dir", str(run_dir), "--listen", endpoint, "--env", "reach"),
                 *("--preset", args.preset, "--episodes", "1000000", "--rerun", "off"),
+                *("--config", str(override)),
             ],
             work / "learner.log",
         )

@@ -84,7 +84,7 @@ def main() -> None:
         if args.updates_per_transition is None
         else {"updates_per_transition": args.updates_per_transition, "updates_per_episode": 0.0}
     )
-    override.write_text(json.dumps({"agent": {"rate": rate}}))
+    override.write_text(json.dumps({"agent": {"rate": rate}, "transport": {"sync": False}}))
     procs: list[subprocess.Popen] = []
     if args.router:
         procs.append(start("icac.services.router", "--listen", sock, log=work / "router.log"))

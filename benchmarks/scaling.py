@@ -41,7 +41,8 @@ class Cluster:
         work.mkdir(parents=True)
         self.sock = f"unixsock-stream/{tempfile.gettempdir()}/icac-sc-{uuid.uuid4().hex[:8]}.sock"
         self.metrics = work / "run" / "metrics.jsonl"
-        (work / "override.json").write_text(json.dumps(override))
+        free_running = {"transport": {"sync": False}}  # the figures' transport, unless named
+        (work / "override.json").write_text(json.dumps(free_running | override))
         self.learner = start(
             "icac.services.learner_cli",
             *("--run-dir", str(work / "run"), "--env", env, "--preset", preset),

@@ -40,7 +40,10 @@ def start_learner(work: Path, endpoint: str, preset: str) -> subprocess.Popen:
     overrides = work / "relaxed.json"
     overrides.write_text(
         json.dumps(
-            {"agent": {"rate": {"updates_per_transition": 0.001, "updates_per_episode": 0.0}}}
+            {
+                "agent": {"rate": {"updates_per_transition": 0.001, "updates_per_episode": 0.0}},
+                "transport": {"sync": False},
+            }
         )
     )
     argv = [
