@@ -86,8 +86,10 @@ class TransportConfig(BaseModel):
     max_resend_after_s: float = Field(30.0, gt=0)  # backoff cap
     # Algorithm 1's loop through the system: the learner acks an episode only after the updates
     # it owes, with the policy they made, and the worker acts its next episode with that policy
-    # (each worker waits for its ack whatever the window). One worker: policy lag 0.
-    sync: bool = False
+    # (each worker waits for its ack whatever the window). One worker: policy lag 0; N: about
+    # N - 1. The default since 18 Dec 2026 (before: false, the workers acting ~2 x window + 1
+    # updates behind; benchmarks/sync_cost.py: the same episodes/s here, the learner sets them).
+    sync: bool = True
 
 
 DEFAULT_RUN = "icac"  # the run name, the Zenoh key prefix icac/<run>/

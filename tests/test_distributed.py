@@ -80,7 +80,8 @@ def _logged(run: Path) -> list[tuple[str, int]]:
 
 def test_learner_and_two_workers_train_and_apply_new_policies(tmp_path, endpoint, procs):
     run = tmp_path / "run"
-    _start_learner(procs, "learner", run, endpoint, 60, _config(tmp_path))
+    free_running = {"transport": {**FAST_SCHEDULE["transport"], "sync": False}}
+    _start_learner(procs, "learner", run, endpoint, 60, _config(tmp_path, free_running))
     for worker in ("w1", "w2"):
         _start_worker(procs, worker, endpoint)
     assert procs.wait("learner", 300) == 0, procs.log("learner")
@@ -98,7 +99,7 @@ def test_learner_and_two_workers_train_and_apply_new_policies(tmp_path, endpoint
         assert all(r["source"] == "sim" for r in recs)
     lags = [r["updates"] - r["policy_version"] for r in episodes]  # how stale the acting policy was
     assert min(lags) >= 0 and max(r["updates"] for r in episodes) > 0
-    assert max(lags) > 0  # two workers, window 2: acting behind the learner (not a sync run)
+    assert max(lags) > 0  # two workers, window 2, not a sync run: acting behind the learner
     assert [r["updates"] for r in episodes] == sorted(r["updates"] for r in episodes)
     updates = metrics(run, "update")
     assert updates and updates[-1]["updates"] > 0

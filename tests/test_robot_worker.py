@@ -36,7 +36,9 @@ def test_robot_episodes_survive_a_learner_crash_and_a_worker_restart(tmp_path, e
     run, outbox = tmp_path / "run", tmp_path / "nico.outbox.sqlite"
     learner_cfg = tmp_path / "learner.json"
     learner_cfg.write_text(
-        json.dumps({"schedule": {"eval_every": 100000}, "transport": {"window": 64}})
+        json.dumps(  # free-running (not sync): episodes pile up in the outbox while it is down
+            {"schedule": {"eval_every": 100000}, "transport": {"window": 64, "sync": False}}
+        )
     )
     robot_cfg = tmp_path / "robot.json"
     robot_cfg.write_text(
