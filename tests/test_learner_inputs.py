@@ -166,6 +166,7 @@ def test_an_episode_the_learner_cannot_store_yet_is_held_then_stored(tmp_path, e
     cfg.agent.rate.min_size = 1
     cfg.agent.rate.updates_per_transition = 20.0  # 60 updates owed after a 3-step episode
     cfg.agent.rate.max_owed_updates = 1.0
+    cfg.transport.sync = False  # free-running: seq 0 is acked before its updates are done
     with running_learner(cfg, tmp_path / "run", endpoint) as service:
         keys = Keys("icac")
         _hello(worker, keys)
@@ -177,6 +178,22 @@ def test_an_episode_the_learner_cannot_store_yet_is_held_then_stored(tmp_path, e
         statuses = [a.status for a in acks.got if a.seq == 1]
         assert statuses[0] == "held" and statuses[-1] == "stored"
         assert service.core.updates >= 60  # it trained what it owed before storing seq 1
+
+
+def test_a_sync_run_acks_an_episode_after_its_updates_naming_their_policy(
+    tmp_path, endpoint, worker
+):
+    cfg = CONFIG.model_copy(deep=True)
+    cfg.agent.rate.min_size = 1
+    cfg.agent.rate.updates_per_transition = 20.0  # 60 updates owed after a 3-step episode
+    assert cfg.transport.sync  # the default
+    with running_learner(cfg, tmp_path / "run", endpoint) as service:
+        keys = Keys("icac")
+        _hello(worker, keys)
+        acks = _Acks(worker, keys)
+        worker.put(keys.episode("w9"), encode(_episode(0)), **RELIABLE)
+        (ack,) = acks.wait(1)
+        assert ack.status == "stored" and ack.policy_version == service.core.updates >= 60
 
 
 def test_start_steps_episodes_are_marked_by_their_policy_version_live_and_on_resume(
