@@ -11,7 +11,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, PositiveInt, ValidationError
+from pydantic import BaseModel, ConfigDict, Field, PositiveInt, ValidationError, model_validator
 
 from icac.agent.config import AgentConfig, Algo
 from icac.agent.presets import PresetName, image_hw, preset
@@ -90,6 +90,15 @@ class TransportConfig(BaseModel):
     # N - 1. The default since 18 Dec 2026 (before: false, the workers acting ~2 x window + 1
     # updates behind; benchmarks/sync_cost.py: the same episodes/s here, the learner sets them).
     sync: bool = True
+
+    @model_validator(mode="before")
+    @classmethod
+    def _older_config(cls, data: Any) -> Any:
+        """A section naming ``window`` but not ``sync`` is a config.json written before sync
+        existed (every run config names every field): it resumes free-running, as it ran."""
+        if isinstance(data, dict) and "window" in data and "sync" not in data:
+            return {**data, "sync": False}
+        return data
 
 
 DEFAULT_RUN = "icac"  # the run name, the Zenoh key prefix icac/<run>/

@@ -1,14 +1,16 @@
-"""AgentConfig: paper defaults, JSON round trip, strictness; presets."""
+"""AgentConfig: paper defaults, JSON round trip, strictness; presets; an older run config."""
 
 from __future__ import annotations
 
 import json
+from pathlib import Path
 
 import pytest
 from pydantic import ValidationError
 
 from icac.agent.config import AgentConfig
 from icac.agent.presets import ENV_PRESETS, image_hw, preset
+from icac.services.config import build_config, load_run_config
 
 
 def test_paper_defaults() -> None:
@@ -54,3 +56,18 @@ def test_presets_follow_the_paper_where_they_should() -> None:
     assert preset("tiny", "dot").cae.recon_weight == 1.0
     with pytest.raises(ValueError, match="unknown env"):
         preset("paper", "pong")
+
+
+def test_a_run_config_from_before_sync_resumes_free_running(tmp_path: Path) -> None:
+    cfg = build_config(preset_name="tiny", env="dot", reward="dense", algo="icac", seed=0)
+    assert cfg.transport.sync  # the default since 18 December 2026
+    old = json.loads(cfg.to_json())
+    del old["transport"]["sync"]  # as config.json was written before the field existed
+    (tmp_path / "config.json").write_text(json.dumps(old))
+    assert not load_run_config(tmp_path).transport.sync
+    override = tmp_path / "window.json"  # a --config file merges over a full config: default
+    override.write_text(json.dumps({"transport": {"window": 4}}))
+    built = build_config(
+        preset_name="tiny", env="dot", reward="dense", algo="icac", seed=0, config_file=override
+    )
+    assert built.transport.sync and built.transport.window == 4
