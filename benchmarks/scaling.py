@@ -81,19 +81,30 @@ class Cluster:
         Path(self.sock.split("/", 1)[1]).unlink(missing_ok=True)
 
 
+def add_cluster_args(p: argparse.ArgumentParser, warmup: float, window: float) -> None:
+    """--env, --preset, --warmup and --window: what every benchmark of a Cluster asks."""
+    p.add_argument("--env", default="reach", choices=["dot", "reach", "grasp"])
+    p.add_argument("--preset", default="quick", choices=["tiny", "quick", "paper"])
+    p.add_argument("--warmup", type=float, default=warmup, help="seconds after adding workers")
+    p.add_argument("--window", type=float, default=window, help="seconds measured")
+
+
+def work_dir(prefix: str, args: argparse.Namespace) -> Path:
+    """Print the machine; a fresh folder for the clusters' logs, named on stdout."""
+    print(machine())
+    work = Path(tempfile.mkdtemp(prefix=prefix))
+    print(f"{args.env}/{args.preset}; logs in {work}")
+    return work
+
+
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--workers", type=int, nargs="+", default=[1, 2, 4, 8])
-    p.add_argument("--env", default="reach", choices=["dot", "reach", "grasp"])
-    p.add_argument("--preset", default="quick", choices=["tiny", "quick", "paper"])
     p.add_argument("--relaxed", type=float, default=0.001, help="updates per transition, part 1")
     p.add_argument("--limited-workers", type=int, default=2)
-    p.add_argument("--warmup", type=float, default=15.0, help="seconds after adding workers")
-    p.add_argument("--window", type=float, default=25.0, help="seconds measured")
+    add_cluster_args(p, warmup=15.0, window=25.0)
     args = p.parse_args()
-    print(machine())
-    work = Path(tempfile.mkdtemp(prefix="icac-scaling-"))
-    print(f"{args.env}/{args.preset}; logs in {work}")
+    work = work_dir("icac-scaling-", args)
 
     print(f"\nrate limiter relaxed ({args.relaxed} updates per transition)")
     print(f"{'N':>2} {'env_steps/s':>11} {'per_worker':>10} {'episodes':>8} {'workers_seen':>12}")

@@ -12,12 +12,11 @@ also printed as a ratio to free-running with the first N, measured in the same c
 from __future__ import annotations
 
 import argparse
-import tempfile
 from pathlib import Path
 
 import numpy as np
-from bench_common import load, machine
-from scaling import Cluster, records
+from bench_common import load
+from scaling import Cluster, add_cluster_args, records, work_dir
 
 
 def measure(work: Path, args: argparse.Namespace, n: int, sync: bool) -> dict[str, float]:
@@ -47,14 +46,9 @@ def measure(work: Path, args: argparse.Namespace, n: int, sync: bool) -> dict[st
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--workers", type=int, nargs="+", default=[1, 2])
-    p.add_argument("--env", default="reach", choices=["dot", "reach", "grasp"])
-    p.add_argument("--preset", default="quick", choices=["tiny", "quick", "paper"])
-    p.add_argument("--warmup", type=float, default=40.0, help="seconds after starting workers")
-    p.add_argument("--window", type=float, default=60.0, help="seconds measured")
+    add_cluster_args(p, warmup=40.0, window=60.0)
     args = p.parse_args()
-    print(machine())
-    work = Path(tempfile.mkdtemp(prefix="icac-sync-cost-"))
-    print(f"{args.env}/{args.preset}; logs in {work}")
+    work = work_dir("icac-sync-cost-", args)
     header = f"{'N':>2} {'transport':>9} {'episodes/s':>10} {'ratio':>6} {'updates/s':>9}"
     print(f"{header} {'lag mean':>8} {'lag max':>7} {'episodes':>8}")
     baseline = None
