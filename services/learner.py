@@ -271,12 +271,17 @@ class LearnerService:
             self._after_stored(self.stored_episodes)
 
     def _after_stored(self, episodes: int) -> None:
-        """The test trial due at ``episodes`` stored episodes (the policy now), a checkpoint."""
+        """The test trial due at ``episodes`` stored episodes, a checkpoint."""
+        self._schedule_trial(episodes)
+        if episodes % self.cfg.schedule.checkpoint_every == 0:
+            self.checkpoint()
+
+    def _schedule_trial(self, episodes: int) -> None:
+        """The test trial due at ``episodes`` stored episodes, if any, on the policy now: kept
+        (pinned) to be served to its worker until the trial is done."""
         trial = self.schedule.on_training_episodes(episodes, self.core.updates)
         if trial is not None:
             self._pinned[trial.policy_version] = self._encode_policy(self.core.policy_snapshot())
-        if episodes % self.cfg.schedule.checkpoint_every == 0:
-            self.checkpoint()
 
     def _ack(self, msg: EpisodeMsg, status: str, policy_version: int | None = None) -> None:
         named = {} if policy_version is None else {"policy_version": policy_version}
@@ -515,8 +520,8 @@ class LearnerService:
             self.core.store(scored)
             self.seqs.mark(record.episode.worker_id, record.episode.seq)
             self.stored_episodes = index + 1
-            if index >= n_ckpt:
-                self.schedule.on_training_episodes(self.stored_episodes, self.core.updates)
+            if index >= n_ckpt:  # due again, on the policy resumed here (no update runs now)
+                self._schedule_trial(self.stored_episodes)
         log_file.close()
         if ckpt is not None and self.stored_episodes == n_ckpt:
             self._load_checkpoint_state(ckpt)
@@ -525,7 +530,6 @@ class LearnerService:
                 f"the checkpoint counts {n_ckpt} episodes but the log holds only "
                 f"{self.stored_episodes}: the run directory is damaged"
             )
-        self._pin_trials_due_past_the_checkpoint()
         self._emit(
             "event",
             what="resumed",
@@ -534,21 +538,6 @@ class LearnerService:
             from_checkpoint=ckpt is not None,
         )
         log.info("resumed at %d episodes, %d updates", self.stored_episodes, self.core.updates)
-
-    def _pin_trials_due_past_the_checkpoint(self) -> None:
-        """A trial that fell due in the log past the checkpoint names the policy resumed here
-        (no update runs while resuming); keep it for that trial as ``_after_stored`` would, or
-        the worker's query for it fails once training moves on and the run never finishes."""
-        unpinned = self.schedule.pinned_versions - self._pinned.keys()
-        if not unpinned:
-            return
-        if unpinned != {self.core.updates}:
-            raise RuntimeError(
-                f"test trials name policies {sorted(unpinned)} that neither the checkpoint "
-                f"keeps nor the resumed learner (at {self.core.updates} updates) has: the run "
-                "directory is damaged"
-            )
-        self._pinned[self.core.updates] = self._encode_policy(self.core.policy_snapshot())
 
     def _load_checkpoint_state(self, ckpt: dict) -> None:
         self.core.load_state_dict(ckpt["core"])
