@@ -18,6 +18,11 @@ import numpy as np
 
 from icac.agent.episode import Episode
 
+# The worker-throughput figures in docs/benchmarks.md were measured with free-running workers
+# (`transport.sync` false, the default until 18 Dec 2026); the benchmarks that start a learner
+# name it so that a rerun measures the same thing.
+FREE_RUNNING = {"transport": {"sync": False}}
+
 
 def cpu_model() -> str:
     """The CPU's model name from /proc/cpuinfo (Linux), else platform.processor()."""

@@ -25,7 +25,7 @@ import uuid
 from pathlib import Path
 
 import numpy as np
-from bench_common import load, machine, synthetic_episode
+from bench_common import FREE_RUNNING, load, machine, synthetic_episode
 
 from icac.agent.learner_core import LearnerCore
 from icac.services.config import build_config, env_spec
@@ -86,7 +86,7 @@ def service_rate(args: argparse.Namespace, work: Path) -> float:
     endpoint = f"unixsock-stream/{tempfile.gettempdir()}/icac-ls-{uuid.uuid4().hex[:8]}.sock"
     run_dir = work / "run"
     override = work / "override.json"
-    override.write_text(json.dumps({"transport": {"sync": False}}))  # the workers run free
+    override.write_text(json.dumps(FREE_RUNNING))
     learner_cli = ["-m", "icac.services.learner_cli"]
     if args.profile:
         learner_cli = ["-m", "cProfile", "-o", str(work / "learner.prof"), *learner_cli]

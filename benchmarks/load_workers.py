@@ -22,6 +22,7 @@ import uuid
 from pathlib import Path
 
 import zenoh
+from bench_common import FREE_RUNNING
 
 from icac.protocol.codec import DecodeError, decode
 from icac.protocol.messages import StatsMsg
@@ -84,7 +85,7 @@ def main() -> None:
         if args.updates_per_transition is None
         else {"updates_per_transition": args.updates_per_transition, "updates_per_episode": 0.0}
     )
-    override.write_text(json.dumps({"agent": {"rate": rate}, "transport": {"sync": False}}))
+    override.write_text(json.dumps({"agent": {"rate": rate}} | FREE_RUNNING))
     procs: list[subprocess.Popen] = []
     if args.router:
         procs.append(start("icac.services.router", "--listen", sock, log=work / "router.log"))

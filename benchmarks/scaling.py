@@ -22,7 +22,7 @@ import time
 import uuid
 from pathlib import Path
 
-from bench_common import load, machine
+from bench_common import FREE_RUNNING, load, machine
 from load_workers import start
 
 
@@ -41,8 +41,7 @@ class Cluster:
         work.mkdir(parents=True)
         self.sock = f"unixsock-stream/{tempfile.gettempdir()}/icac-sc-{uuid.uuid4().hex[:8]}.sock"
         self.metrics = work / "run" / "metrics.jsonl"
-        free_running = {"transport": {"sync": False}}  # the figures' transport, unless named
-        (work / "override.json").write_text(json.dumps(free_running | override))
+        (work / "override.json").write_text(json.dumps(FREE_RUNNING | override))  # unless named
         self.learner = start(
             "icac.services.learner_cli",
             *("--run-dir", str(work / "run"), "--env", env, "--preset", preset),
@@ -79,6 +78,13 @@ class Cluster:
         for proc in procs:
             proc.wait(timeout=60)
         Path(self.sock.split("/", 1)[1]).unlink(missing_ok=True)
+
+
+def updates_per_s(ups: list[dict], work: Path) -> float:
+    """The learner's updates/s over a window's ``update`` lines (one per update)."""
+    if len(ups) < 2:
+        raise RuntimeError(f"fewer than 2 updates in the window; see {work}")
+    return (ups[-1]["updates"] - ups[0]["updates"]) / (ups[-1]["time"] - ups[0]["time"])
 
 
 def add_cluster_args(p: argparse.ArgumentParser, warmup: float, window: float) -> None:
@@ -136,9 +142,7 @@ def main() -> None:
         eps = records(cluster.metrics, "episode", t0, t1)
     finally:
         cluster.close()
-    if len(ups) < 2:
-        raise RuntimeError(f"fewer than 2 updates in the window; see {work / 'limited'}")
-    updates_s = (ups[-1]["updates"] - ups[0]["updates"]) / (ups[-1]["time"] - ups[0]["time"])
+    updates_s = updates_per_s(ups, work / "limited")
     steps_s = sum(r["steps"] for r in eps) / (t1 - t0)
     print(f"updates/s {updates_s:.3f}; env steps/s stored {steps_s:.1f}; {len(ups)} updates")
     print(f"load at end: {load()}")

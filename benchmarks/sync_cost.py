@@ -16,7 +16,7 @@ from pathlib import Path
 
 import numpy as np
 from bench_common import load
-from scaling import Cluster, add_cluster_args, records, work_dir
+from scaling import Cluster, add_cluster_args, records, updates_per_s, work_dir
 
 
 def measure(work: Path, args: argparse.Namespace, n: int, sync: bool) -> dict[str, float]:
@@ -31,12 +31,12 @@ def measure(work: Path, args: argparse.Namespace, n: int, sync: bool) -> dict[st
         ups = records(cluster.metrics, "update", t0, t1)
     finally:
         cluster.close()
-    if len(eps) < 2 or len(ups) < 2:
-        raise RuntimeError(f"fewer than 2 episodes or updates in the window; see {work}")
+    if len(eps) < 2:
+        raise RuntimeError(f"fewer than 2 episodes in the window; see {work / name}")
     lag = np.array([r["updates"] - r["policy_version"] for r in eps])
     return {
         "episodes_s": len(eps) / (t1 - t0),
-        "updates_s": (ups[-1]["updates"] - ups[0]["updates"]) / (ups[-1]["time"] - ups[0]["time"]),
+        "updates_s": updates_per_s(ups, work / name),
         "lag_mean": float(lag.mean()),
         "lag_max": float(lag.max()),
         "episodes": len(eps),

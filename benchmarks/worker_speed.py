@@ -24,7 +24,7 @@ from pathlib import Path
 
 import numpy as np
 import torch
-from bench_common import load, machine, median
+from bench_common import FREE_RUNNING, load, machine, median
 
 from icac.agent.actor_core import ActorCore
 from icac.agent.episode import Episode
@@ -40,10 +40,8 @@ def start_learner(work: Path, endpoint: str, preset: str) -> subprocess.Popen:
     overrides = work / "relaxed.json"
     overrides.write_text(
         json.dumps(
-            {
-                "agent": {"rate": {"updates_per_transition": 0.001, "updates_per_episode": 0.0}},
-                "transport": {"sync": False},
-            }
+            {"agent": {"rate": {"updates_per_transition": 0.001, "updates_per_episode": 0.0}}}
+            | FREE_RUNNING
         )
     )
     argv = [
