@@ -14,6 +14,7 @@ import torch
 from conftest import Procs, metrics, wait_for
 
 from icac.agent.actor_core import ActorCore
+from icac.agent.config import AgentConfig
 from icac.agent.learner_core import LearnerCore
 from icac.agent.loop import run_in_process
 from icac.agent.presets import preset
@@ -68,6 +69,22 @@ def _start_learner(
 
 def _start_worker(procs: Procs, worker: str, endpoint: str) -> None:
     procs.start(worker, WORKER, "--connect", endpoint, "--worker-id", worker)
+
+
+def _in_process(
+    agent: AgentConfig, episodes: int, rng: np.random.Generator, **trials: int
+) -> tuple[list[dict], LearnerCore]:
+    """Dot through the in-process loop on one torch thread (as the learner's --threads 1 and a
+    worker's default); its records and learner."""
+    env = DotEnv()
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)
+    try:
+        learner = LearnerCore(agent, env.observation_space.shape, 2)
+        actor = ActorCore(agent, env.observation_space.shape, 2, env.action_scale_deg)
+        return run_in_process(env, learner, actor, episodes, rng, **trials), learner
+    finally:
+        torch.set_num_threads(threads)
 
 
 def _logged(run: Path) -> list[tuple[str, int]]:
@@ -130,23 +147,13 @@ def test_sync_run_acts_with_the_newest_policy_and_is_the_in_process_loop(tmp_pat
     assert [r["updates"] - r["policy_version"] for r in trained] == [0] * len(trained)
     assert len(metrics(run, "eval")) == 3  # test trials still run between the episodes
     cfg = RunConfig.model_validate_json((run / "config.json").read_text())
-    env = DotEnv()
-    threads = torch.get_num_threads()
-    torch.set_num_threads(1)  # as the learner's --threads 1 and the worker's default
-    try:
-        learner = LearnerCore(cfg.agent, cfg.obs_shape, 2)
-        actor = ActorCore(cfg.agent, cfg.obs_shape, 2, env.action_scale_deg)
-        records = run_in_process(
-            env,
-            learner,
-            actor,
-            60,
-            worker_rng(cfg, "w1"),
-            eval_every=cfg.schedule.eval_every,
-            eval_episodes=cfg.schedule.eval_episodes,
-        )
-    finally:
-        torch.set_num_threads(threads)
+    records, _ = _in_process(
+        cfg.agent,
+        60,
+        worker_rng(cfg, "w1"),
+        eval_every=cfg.schedule.eval_every,
+        eval_episodes=cfg.schedule.eval_episodes,
+    )
     local = [r for r in records if r["kind"] == "episode"]
     for key, local_key in (
         ("return_ext", "return_ext"),
@@ -208,17 +215,9 @@ def test_distributed_run_trains_like_the_in_process_loop(tmp_path, endpoint, pro
     printed, not compared; tests/test_learning_dot.py requires learning, over two seeds.
     """
     episodes, every = 400, 100
-    cfg = preset("tiny", "dot")
-    env = DotEnv()
-    threads = torch.get_num_threads()
-    torch.set_num_threads(1)
-    try:
-        learner = LearnerCore(cfg, env.observation_space.shape, 2)
-        actor = ActorCore(cfg, env.observation_space.shape, 2, env.action_scale_deg)
-        rng = np.random.default_rng(0)
-        records = run_in_process(env, learner, actor, episodes, rng, eval_every=every)
-    finally:
-        torch.set_num_threads(threads)
+    records, learner = _in_process(
+        preset("tiny", "dot"), episodes, np.random.default_rng(0), eval_every=every
+    )
     local_evals = [r["mean_return"] for r in records if r["kind"] == "eval"]
     local_eps = [r for r in records if r["kind"] == "episode"]
     local_ratio = learner.updates / sum(r["length"] for r in local_eps)
