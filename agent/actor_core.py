@@ -49,13 +49,15 @@ class ActorCore:
             annealed_sigma_deg(self.exploration, version), self.action_scale_deg
         )
 
-    def load(self, snapshot: PolicySnapshot) -> bool:
+    def load(self, snapshot: PolicySnapshot, *, newer_only: bool = True) -> bool:
         """Apply a newer snapshot; False (and no change) for one not newer than the current.
 
-        Raises PolicyMismatch when the snapshot was built for another architecture.
+        ``newer_only=False`` applies it whatever its version: the policy of a learner that
+        restarted from a checkpoint older than the policy held. Raises PolicyMismatch when the
+        snapshot was built for another architecture.
         """
         check_snapshot(snapshot, self.fingerprint, self.shapes)
-        if snapshot.version <= self.version:
+        if newer_only and snapshot.version <= self.version:
             return False
         tensors = {k: torch.from_numpy(v) for k, v in snapshot.tensors.items()}
         self.policy.load_state_dict(tensors)

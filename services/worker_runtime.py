@@ -100,6 +100,7 @@ class WorkerRuntime:
         self.learner_present = False
         self._seq = outbox.next_seq()
         self._acked_version = -1  # the newest policy version an ack named (transport.sync)
+        self._learner_restarted = False  # came back: its policy replaces ours, whatever version
         self._unacked: dict[int, _Unacked] = {}
         self._eval_queue: deque[EvalRequestMsg] = deque()
         k = self.keys
@@ -153,7 +154,14 @@ class WorkerRuntime:
         raise InterruptedError("stopped before a policy arrived")
 
     def refresh_policy(self) -> bool:
-        """Apply the newest published policy, if newer than ours (latest-only channel)."""
+        """Apply the newest published policy, if newer than ours (latest-only channel).
+
+        After the learner came back, its newest policy is asked for and applied whatever its
+        version: a learner resumed from a checkpoint counts versions from that checkpoint's
+        updates, which may be below the policy this worker holds.
+        """
+        if self._learner_restarted:
+            return self._adopt_restarted_learners_policy()
         sample = self._policies.try_recv()
         if sample is None:
             return False
@@ -353,7 +361,7 @@ class WorkerRuntime:
         tensors = {k: v.copy() for k, v in validate_policy(msg, self.actor.shapes).items()}
         return PolicySnapshot(msg.version, msg.fingerprint, msg.algo, tensors)
 
-    def _apply(self, msg: PolicyMsg) -> bool:
+    def _apply(self, msg: PolicyMsg, *, newer_only: bool = True) -> bool:
         """Load a policy message into the actor; a mismatch is fatal (raised), stale is ignored."""
         try:
             snapshot = self._snapshot(msg)
@@ -361,7 +369,20 @@ class WorkerRuntime:
             log.warning("ignored an invalid policy: %s", err)
             return False
         assert self.actor is not None
-        return self.actor.load(snapshot)
+        return self.actor.load(snapshot, newer_only=newer_only)
+
+    def _adopt_restarted_learners_policy(self) -> bool:
+        """Drop what the policy channel holds (it may be the old learner's last), then ask the
+        learner for its newest and apply it; tried again next time if no valid one comes."""
+        assert self.actor is not None
+        while self._policies.try_recv() is not None:
+            pass
+        msg = self._get_policy(None)
+        if msg is None or not self._apply(msg, newer_only=False):
+            return False
+        self._learner_restarted = False
+        log.info("acting with the returned learner's policy %d", self.actor.version)
+        return True
 
     def _send(self, seq: int, payload: bytes, resend: bool = False) -> None:
         now = self.clock()
@@ -408,6 +429,8 @@ class WorkerRuntime:
                 for state in self._unacked.values():  # resend now, reset the backoff
                     state.sent_at = -1e9
                     state.backoff = self.transport.resend_after_s
+                self._learner_restarted = True  # its versions may restart below ours
+                self._acked_version = -1
             elif not present and self.learner_present:
                 log.warning("learner left; keeping %d unacked episodes", len(self.outbox))
             self.learner_present = present

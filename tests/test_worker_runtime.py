@@ -1,11 +1,12 @@
 """The shared worker runtime against a hand-driven learner: join, held and stored acks, resends,
-sync runs' wait for the acked policy."""
+sync runs' wait for the acked policy, a learner that comes back with lower policy versions."""
 
 from __future__ import annotations
 
 import dataclasses
 import logging
 import threading
+import time
 
 import numpy as np
 from conftest import wait_for
@@ -14,7 +15,7 @@ from icac.agent.actor_core import ActorCore
 from icac.agent.episode import Episode
 from icac.agent.learner_core import LearnerCore
 from icac.protocol.codec import decode, encode
-from icac.protocol.keys import Keys
+from icac.protocol.keys import LEARNER_ID, Keys
 from icac.protocol.messages import AckMsg, EpisodeMsg, HelloMsg, WelcomeMsg
 from icac.services.config import RunConfig, build_config
 from icac.services.learner import LearnerService
@@ -164,5 +165,72 @@ def test_sync_worker_waits_for_the_acked_policy_asks_for_it_and_gives_up_late(
     finally:
         runtime.close()
         sub.undeclare()
+        for queryable in queryables:
+            queryable.undeclare()
+
+
+def test_a_returned_learner_replaces_the_policy_though_its_version_is_lower(
+    endpoint, session_factory
+):
+    """A learner resumed from an older checkpoint counts versions from there (2 here, the
+    worker holds 7): once it is back the worker acts with its newest policy, not with the old
+    learner's last publish still in the channel (9), and then follows its versions up."""
+    keys = Keys("icac")
+    learner = session_factory(listen=(endpoint,))
+    first = LearnerCore(CFG.agent, CFG.obs_shape, 2).policy_snapshot()
+
+    def policy(version: int, shift: float) -> bytes:
+        tensors = {k: v + np.float32(shift) for k, v in first.tensors.items()}
+        return LearnerService._encode_policy(
+            dataclasses.replace(first, version=version, tensors=tensors)
+        )
+
+    served = {"policy": policy(7, 0.0)}
+
+    def answer_hello(query) -> None:
+        welcome = WelcomeMsg(run="icac", next_seq=0, policy_version=0, config_json=CFG.to_json())
+        query.reply(keys.hello, encode(welcome))
+
+    queryables = [
+        learner.declare_queryable(keys.hello, answer_hello),
+        learner.declare_queryable(keys.policy, lambda q: q.reply(keys.policy, served["policy"])),
+    ]
+    token = learner.liveliness().declare_token(keys.alive("learner", LEARNER_ID))
+    runtime = WorkerRuntime(
+        session_factory(connect=(endpoint,)), "icac", "w9", "sim", MemoryOutbox()
+    )
+    actor = ActorCore(CFG.agent, CFG.obs_shape, 2, np.full(2, 90.0))
+
+    def pump_until(condition, what: str) -> None:
+        wait_for(lambda: runtime.pump() in (True, False) and condition(), 10, what)
+
+    def weights_shift() -> float:
+        name, start = next(iter(first.tensors.items()))
+        return float((actor.policy.state_dict()[name].numpy() - start).mean())
+
+    try:
+        runtime.join(lambda: False)
+        runtime.attach(actor)
+        runtime.fetch_policy(lambda: False)
+        assert actor.version == 7
+        learner.put(keys.policy, policy(9, 9.0), **RELIABLE)  # the old learner's last publish
+        time.sleep(0.5)
+        token.undeclare()  # the learner dies ...
+        pump_until(lambda: not runtime.learner_present, "the learner leaving")
+        served["policy"] = policy(2, 2.0)  # ... and resumes from a checkpoint of update 2
+        token = learner.liveliness().declare_token(keys.alive("learner", LEARNER_ID))
+        pump_until(lambda: runtime.learner_present, "the learner's return")
+        assert runtime.refresh_policy()
+        assert actor.version == 2 and abs(weights_shift() - 2.0) < 1e-5
+        assert not runtime.refresh_policy()  # the old learner's publish was dropped
+        learner.put(keys.policy, policy(3, 3.0), **RELIABLE)
+        wait_for(runtime.refresh_policy, 10, "the returned learner's next policy")
+        assert actor.version == 3 and abs(weights_shift() - 3.0) < 1e-5
+        learner.put(keys.policy, policy(2, 2.0), **RELIABLE)
+        time.sleep(0.5)
+        assert not runtime.refresh_policy() and actor.version == 3  # newer only again
+    finally:
+        runtime.close()
+        token.undeclare()
         for queryable in queryables:
             queryable.undeclare()
