@@ -49,7 +49,14 @@ def parser() -> argparse.ArgumentParser:
         default=10_000,
         help="training episodes per run (default: %(default)s, as the paper)",
     )
-    p.add_argument("--workers", type=int, default=2, help="sim workers per run")
+    p.add_argument(
+        "--workers",
+        type=int,
+        default=1,
+        help="sim workers per run (default: 1, Algorithm 1's loop: every episode acted with the "
+        "policy trained on the one before; with N sync workers each acts N - 1 updates behind, "
+        "which tested lower on sparse reach, docs/results.md)",
+    )
     p.add_argument(
         "--jobs",
         type=int,
