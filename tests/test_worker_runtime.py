@@ -44,17 +44,25 @@ def _episode(cfg: RunConfig, rng: np.random.Generator) -> Episode:
     )
 
 
+def _answer_hello(cfg: RunConfig, next_seq: int = 0):
+    """A hand-driven learner's hello queryable: checks the hello, welcomes with `cfg`."""
+
+    def answer(query) -> None:
+        decode(query.payload.to_bytes(), HelloMsg)
+        welcome = WelcomeMsg(
+            run="icac", next_seq=next_seq, policy_version=0, config_json=cfg.to_json()
+        )
+        query.reply(Keys("icac").hello, encode(welcome))
+
+    return answer
+
+
 def test_held_ack_keeps_the_episode_and_backs_off_until_the_stored_ack(endpoint, session_factory):
     keys = Keys("icac")
     learner = session_factory(listen=(endpoint,))
     received: list[EpisodeMsg] = []
 
-    def answer_hello(query) -> None:
-        decode(query.payload.to_bytes(), HelloMsg)
-        welcome = WelcomeMsg(run="icac", next_seq=3, policy_version=0, config_json=CFG.to_json())
-        query.reply(keys.hello, encode(welcome))
-
-    queryable = learner.declare_queryable(keys.hello, answer_hello)
+    queryable = learner.declare_queryable(keys.hello, _answer_hello(CFG, next_seq=3))
     sub = learner.declare_subscriber(
         keys.episode("w9"), lambda s: received.append(decode(s.payload.to_bytes(), EpisodeMsg))
     )
@@ -106,16 +114,12 @@ def test_sync_worker_waits_for_the_acked_policy_asks_for_it_and_gives_up_late(
     snapshot = LearnerCore(cfg.agent, cfg.obs_shape, 2).policy_snapshot()
     served = {"version": 0}  # what the policy queryable answers; nothing is published
 
-    def answer_hello(query) -> None:
-        welcome = WelcomeMsg(run="icac", next_seq=0, policy_version=0, config_json=cfg.to_json())
-        query.reply(keys.hello, encode(welcome))
-
     def answer_policy(query) -> None:
         version = dataclasses.replace(snapshot, version=served["version"])
         query.reply(keys.policy, LearnerService._encode_policy(version))
 
     queryables = [
-        learner.declare_queryable(keys.hello, answer_hello),
+        learner.declare_queryable(keys.hello, _answer_hello(cfg)),
         learner.declare_queryable(keys.policy, answer_policy),
     ]
     sub = learner.declare_subscriber(
@@ -187,12 +191,8 @@ def test_a_returned_learner_replaces_the_policy_though_its_version_is_lower(
 
     served = {"policy": policy(7, 0.0)}
 
-    def answer_hello(query) -> None:
-        welcome = WelcomeMsg(run="icac", next_seq=0, policy_version=0, config_json=CFG.to_json())
-        query.reply(keys.hello, encode(welcome))
-
     queryables = [
-        learner.declare_queryable(keys.hello, answer_hello),
+        learner.declare_queryable(keys.hello, _answer_hello(CFG)),
         learner.declare_queryable(keys.policy, lambda q: q.reply(keys.policy, served["policy"])),
     ]
     token = learner.liveliness().declare_token(keys.alive("learner", LEARNER_ID))
@@ -202,7 +202,11 @@ def test_a_returned_learner_replaces_the_policy_though_its_version_is_lower(
     actor = ActorCore(CFG.agent, CFG.obs_shape, 2, np.full(2, 90.0))
 
     def pump_until(condition, what: str) -> None:
-        wait_for(lambda: runtime.pump() in (True, False) and condition(), 10, what)
+        def pumped() -> bool:
+            runtime.pump()
+            return condition()
+
+        wait_for(pumped, 10, what)
 
     def weights_shift() -> float:
         name, start = next(iter(first.tensors.items()))
