@@ -175,7 +175,9 @@ def _run(args: argparse.Namespace, robot_cfg: RobotConfig, stop: StopFlag) -> in
         runtime.attach(actor)
         now = time.monotonic()
         watchdog = Watchdog(s.policy_timeout_s, s.frame_timeout_s, now, now)
-        runner = CycleRunner(robot, c, watchdog, place, worker_rng(cfg, args.worker_id))
+        runner = CycleRunner(
+            robot, c, watchdog, place, worker_rng(cfg, args.worker_id, runtime.next_seq)
+        )
         sent = run_robot_worker(runtime, runner, actor, stop, args.episodes)
         why = _signal_name(stop) or f"done after {sent} episodes"
     except InterruptedError:

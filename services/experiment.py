@@ -2,10 +2,11 @@
 
 Each cell is one run of the real distributed system (``icac-run``, a child process: a learner and
 N sim workers) in its own directory ``OUT/<env>-<reward>-<algo>-s<seed>``. A finished cell (its
-learner wrote the ``finished`` event) is skipped, a started one is resumed, so the command can be
-stopped and run again. ``--jobs`` cells run at a time; a cell is claimed by a lock file in its
-directory, so copies of the command on one grid share it out. At the end ``icac-plot`` draws the
-learning curves and prints the Table 2 statistics.
+learner wrote the ``finished`` event for at least ``--episodes``) is skipped, a started one is
+resumed and a finished one given a larger ``--episodes`` is extended (trained on from its last
+checkpoint), so the command can be stopped and run again. ``--jobs`` cells run at a time; a cell
+is claimed by a lock file in its directory, so copies of the command on one grid share it out.
+At the end ``icac-plot`` draws the learning curves and prints the Table 2 statistics.
 """
 
 from __future__ import annotations
@@ -47,7 +48,8 @@ def parser() -> argparse.ArgumentParser:
         "--episodes",
         type=int,
         default=10_000,
-        help="training episodes per run (default: %(default)s, as the paper)",
+        help="training episodes per run (default: %(default)s, as the paper); a cell finished "
+        "with fewer is extended: trained on from its last checkpoint to this many",
     )
     p.add_argument(
         "--workers",
@@ -95,12 +97,20 @@ def cell_dir(out: Path, env: str, reward: str, algo: str, seed: int) -> Path:
     return out / f"{env}-{reward}-{algo}-s{seed}"
 
 
-def finished(run_dir: Path) -> bool:
-    """The learner stored its whole budget and ran its last test trial."""
+def finished_at(run_dir: Path) -> int:
+    """The budget the learner last finished (stored it and ran its last test trial); 0: none."""
     path = run_dir / "metrics.jsonl"
     if not path.exists():
-        return False
-    return any(r.get("kind") == "event" and r.get("what") == "finished" for r in read_metrics(path))
+        return 0
+    ends = [
+        r for r in read_metrics(path) if r.get("kind") == "event" and r.get("what") == "finished"
+    ]
+    return max((int(r.get("episodes", 0)) for r in ends), default=0)
+
+
+def finished(run_dir: Path, episodes: int) -> bool:
+    """The cell has run ``episodes`` training episodes (or more) to its end."""
+    return finished_at(run_dir) >= episodes
 
 
 @dataclass
@@ -143,12 +153,14 @@ def start(cell: Cell, args: argparse.Namespace) -> str:
         who = f"pid {err.pid}" if err.pid >= 0 else "another process"
         print(f"icac-experiment: {cell.label}: in use by {who}, skipped", flush=True)
         return "in use"
-    if finished(cell.run_dir):  # another icac-experiment finished it meanwhile
+    if finished(cell.run_dir, args.episodes):  # another icac-experiment finished it meanwhile
         cell.claim.close()
         print(f"icac-experiment: {cell.label}: finished earlier, skipped", flush=True)
         return "finished"
     resume = (cell.run_dir / "config.json").exists()
-    print(f"icac-experiment: {cell.label}: {'resuming' if resume else 'starting'}", flush=True)
+    done = finished_at(cell.run_dir)
+    what = f"extending ({done:,} episodes done)" if done else "resuming" if resume else "starting"
+    print(f"icac-experiment: {cell.label}: {what}", flush=True)
     quiet, out = args.jobs > 1, None
     if quiet:
         (cell.run_dir / "logs").mkdir(parents=True, exist_ok=True)
@@ -231,7 +243,7 @@ def main(argv: list[str] | None = None) -> int:
         run_dir = cell_dir(args.out, args.env, reward, algo, seed)
         run_dirs.append(run_dir)
         label = f"[{n}/{len(grid)}] {run_dir.name}"
-        if finished(run_dir):
+        if finished(run_dir, args.episodes):
             print(f"icac-experiment: {label}: finished earlier, skipped")
         else:
             queue.append(Cell(label, run_dir, reward, algo, seed))

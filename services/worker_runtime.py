@@ -279,6 +279,11 @@ class WorkerRuntime:
         return len(self.outbox)
 
     @property
+    def next_seq(self) -> int:
+        """The seq the next episode gets: after ``join``, 0 for a worker new to the run."""
+        return self._seq
+
+    @property
     def steps_per_s(self) -> float:
         elapsed = time.monotonic() - self.counters.started
         return self.counters.env_steps / elapsed if elapsed > 0 else 0.0

@@ -21,9 +21,15 @@ from icac.services.worker_runtime import StopFn, WorkerRuntime, eval_returns
 log = logging.getLogger(__name__)
 
 
-def worker_rng(cfg: RunConfig, worker_id: str) -> np.random.Generator:
-    """Exploration and env seeds: distinct per worker, reproducible per (run seed, worker id)."""
-    return np.random.default_rng([cfg.agent.seed, *worker_id.encode()])
+def worker_rng(cfg: RunConfig, worker_id: str, first_seq: int = 0) -> np.random.Generator:
+    """Exploration and env seeds: distinct per worker, reproducible per (run seed, worker id).
+
+    A worker that joins a run holding its episodes up to ``first_seq`` (a resumed or extended run)
+    gets a stream of its own for that start, so its targets and noise do not repeat the first
+    start's; a worker new to the run (``first_seq`` 0) gets the run's stream.
+    """
+    key = [cfg.agent.seed, *worker_id.encode(), *([first_seq] if first_seq else [])]
+    return np.random.default_rng(key)
 
 
 def run_sim_worker(
@@ -40,7 +46,7 @@ def run_sim_worker(
 
     ``on_episode(episode, policy_version)`` sees each sent episode (the optional Rerun view).
     """
-    rng = worker_rng(cfg, runtime.worker_id)
+    rng = worker_rng(cfg, runtime.worker_id, runtime.next_seq)
     runtime.fetch_policy(should_stop)
     log.info("policy %d loaded; acting", actor.version)
     seed: int | None = int(rng.integers(2**31))

@@ -8,9 +8,11 @@ import signal
 import subprocess
 import sys
 
+import numpy as np
 from conftest import metrics, wait_for
 
 from icac.services import experiment, run_lock
+from icac.services.episode_log import EpisodeLog
 
 
 def test_a_small_grid_runs_skips_finished_cells_and_plots(tmp_path, capsys):
@@ -24,7 +26,7 @@ def test_a_small_grid_runs_skips_finished_cells_and_plots(tmp_path, capsys):
     for algo in ("icac", "cacla"):
         run = out / f"dot-dense-{algo}-s0"
         assert [e["episodes"] for e in metrics(run, "eval")] == [5, 10]
-        assert experiment.finished(run)
+        assert experiment.finished(run, 10) and not experiment.finished(run, 11)
     assert (out / "learning_curves.png").stat().st_size > 1000
     first = capsys.readouterr().out
     assert "Deep ICAC" in first and "Deep CACLA" in first
@@ -52,7 +54,7 @@ def test_jobs_run_cells_side_by_side_and_a_cell_claimed_elsewhere_is_skipped(tmp
     assert "1 cell(s) in use by another process were skipped" in text
     for seed in (0, 1):
         run = tmp_path / "grid" / f"dot-dense-cacla-s{seed}"
-        assert experiment.finished(run)
+        assert experiment.finished(run, 10)
         assert "icac-run: done" in (run / "logs" / "icac-run.log").read_text()
     assert "episodes " in text  # the running cells' summary lines
     assert not (claimed / "config.json").exists()
@@ -60,7 +62,7 @@ def test_jobs_run_cells_side_by_side_and_a_cell_claimed_elsewhere_is_skipped(tmp
     assert experiment.main(argv) == 0  # again, the claim gone: only the skipped cell runs
     text = capsys.readouterr().out
     assert text.count("finished earlier, skipped") == 2
-    assert experiment.finished(claimed)
+    assert experiment.finished(claimed, 10)
 
 
 def test_a_stopped_grid_resumes_where_it_stopped(tmp_path, capsys):
@@ -88,5 +90,32 @@ def test_a_stopped_grid_resumes_where_it_stopped(tmp_path, capsys):
     assert experiment.main(_grid_argv(tmp_path, ["0", "1"], str(budget))) == 0
     assert capsys.readouterr().out.count(": resuming") == 2
     for run in runs:
-        assert experiment.finished(run)
+        assert experiment.finished(run, budget)
         assert len(metrics(run, "episode")) >= budget
+
+
+def test_a_finished_cell_given_more_episodes_trains_on_with_a_new_worker_stream(tmp_path, capsys):
+    run = tmp_path / "grid" / "dot-dense-cacla-s0"
+    first, second = _grid_argv(tmp_path, ["0"], "10"), _grid_argv(tmp_path, ["0"], "20")
+    learn_early = {
+        "schedule": {"eval_every": 5, "eval_episodes": 3},
+        "agent": {"rate": {"min_size": 16}},
+    }
+    (tmp_path / "override.json").write_text(json.dumps(learn_early))
+    assert experiment.main(first) == 0
+    assert experiment.main(second) == 0
+    assert "dot-dense-cacla-s0: extending (10 episodes done)" in capsys.readouterr().out
+    assert experiment.finished(run, 20)
+    assert [e["episodes"] for e in metrics(run, "eval")] == [5, 10, 15, 20]
+    episodes = metrics(run, "episode")
+    assert [r["seq"] for r in episodes] == list(range(20))
+    resumed = [e for e in metrics(run, "event") if e["what"] == "resumed"]
+    assert [(e["episodes"], e["from_checkpoint"]) for e in resumed] == [(10, True)]
+    assert episodes[-1]["updates"] > episodes[9]["updates"]  # trained on, not restarted
+    log = EpisodeLog(run)
+    try:
+        first_frames = {r.episode.seq: r.episode.obs.to_numpy()[0] for r in log}
+    finally:
+        log.close()
+    # the worker of the second start does not replay the first start's targets
+    assert not np.array_equal(first_frames[0], first_frames[10])
