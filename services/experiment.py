@@ -153,12 +153,12 @@ def start(cell: Cell, args: argparse.Namespace) -> str:
         who = f"pid {err.pid}" if err.pid >= 0 else "another process"
         print(f"icac-experiment: {cell.label}: in use by {who}, skipped", flush=True)
         return "in use"
-    if finished(cell.run_dir, args.episodes):  # another icac-experiment finished it meanwhile
+    done = finished_at(cell.run_dir)
+    if done >= args.episodes:  # another icac-experiment finished it meanwhile
         cell.claim.close()
         print(f"icac-experiment: {cell.label}: finished earlier, skipped", flush=True)
         return "finished"
     resume = (cell.run_dir / "config.json").exists()
-    done = finished_at(cell.run_dir)
     what = f"extending ({done:,} episodes done)" if done else "resuming" if resume else "starting"
     print(f"icac-experiment: {cell.label}: {what}", flush=True)
     quiet, out = args.jobs > 1, None

@@ -36,9 +36,10 @@ def test_a_small_grid_runs_skips_finished_cells_and_plots(tmp_path, capsys):
     assert second.count("finished earlier, skipped") == 2
 
 
-def _grid_argv(tmp_path, seeds: list[str], episodes: str) -> list[str]:
+def _grid_argv(tmp_path, seeds: list[str], episodes: str, agent: dict | None = None) -> list[str]:
     override = tmp_path / "override.json"
-    override.write_text(json.dumps({"schedule": {"eval_every": 5, "eval_episodes": 3}}))
+    config = {"schedule": {"eval_every": 5, "eval_episodes": 3}, "agent": agent or {}}
+    override.write_text(json.dumps(config))
     return ["--out", str(tmp_path / "grid"), "--env", "dot", "--algos", "cacla", "--rewards",
             "dense", "--seeds", *seeds, "--episodes", episodes, "--workers", "1", "--preset",
             "tiny", "--config", str(override)]  # fmt: skip
@@ -96,14 +97,9 @@ def test_a_stopped_grid_resumes_where_it_stopped(tmp_path, capsys):
 
 def test_a_finished_cell_given_more_episodes_trains_on_with_a_new_worker_stream(tmp_path, capsys):
     run = tmp_path / "grid" / "dot-dense-cacla-s0"
-    first, second = _grid_argv(tmp_path, ["0"], "10"), _grid_argv(tmp_path, ["0"], "20")
-    learn_early = {
-        "schedule": {"eval_every": 5, "eval_episodes": 3},
-        "agent": {"rate": {"min_size": 16}},
-    }
-    (tmp_path / "override.json").write_text(json.dumps(learn_early))
-    assert experiment.main(first) == 0
-    assert experiment.main(second) == 0
+    learn_early = {"rate": {"min_size": 16}}
+    assert experiment.main(_grid_argv(tmp_path, ["0"], "10", learn_early)) == 0
+    assert experiment.main(_grid_argv(tmp_path, ["0"], "20", learn_early)) == 0
     assert "dot-dense-cacla-s0: extending (10 episodes done)" in capsys.readouterr().out
     assert experiment.finished(run, 20)
     assert [e["episodes"] for e in metrics(run, "eval")] == [5, 10, 15, 20]
