@@ -1,7 +1,8 @@
 """Named configs: `paper` (Sec. 3.1 exactly), `quick` (same algorithm, CPU-sized), `tiny` (Dot).
 
-`paper` and `quick` run bf16 autocast where the hardware computes bf16 natively (precision
-"auto"); that changes rounding, not the algorithm. `tiny` stays fp32.
+Every preset runs fp32: bf16 autocast (precision "bf16" or "auto") is faster where the hardware
+computes it natively, but on sparse reach it tested 2.1 lower on eight of eight paired seeds
+(docs/results.md, the twenty-fifth look), so it is a choice, not a default.
 
 The env-specific numbers (image size per preset, training ratio) live in one table.
 """
@@ -51,15 +52,12 @@ def preset(name: PresetName, env: str) -> AgentConfig:
         updates_per_episode=spec.updates_per_episode,
     )
     if name == "paper":
-        cfg.precision = "auto"  # bf16 only where the CPU (or GPU) computes it natively
         return cfg
     if name == "quick":
-        # Same layers and hyperparameters, fewer filters; bf16 only where the CPU computes it
-        # natively (on AVX2 alone bf16 convs are ~8x slower than fp32, docs/benchmarks.md).
+        # Same layers and hyperparameters, fewer filters.
         cfg.cae.encoder_filters = (16, 32, 8)
         cfg.cae.decoder_filters = (32, 16, 16)
         cfg.ddpg.conv_filters = (16, 16, 16)
-        cfg.precision = "auto"
         return cfg
     if name == "tiny":
         # A few thousand updates on 16×16 images must learn within a minute.

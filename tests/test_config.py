@@ -45,7 +45,7 @@ def test_unknown_keys_and_bad_values_are_rejected() -> None:
 
 def test_presets_follow_the_paper_where_they_should() -> None:
     paper = preset("paper", "reach")  # Sec. 3.1 exactly; one update per episode (Sec. 3.2.1)
-    assert paper.model_copy(update={"precision": "fp32"}) == AgentConfig()  # + the speed knob
+    assert paper == AgentConfig()
     assert (paper.rate.updates_per_transition, paper.rate.updates_per_episode) == (0.0, 1.0)
     assert preset("paper", "grasp").rate.updates_per_transition == 1.0
     assert image_hw("paper", "reach") == (84, 84) and image_hw("paper", "grasp") == (32, 64)

@@ -200,18 +200,26 @@ def test_policy_snapshot_is_cpu_numpy_and_fingerprint_ignores_the_device(
     [(False, True, "cpu", "fp32"), (True, True, "cuda", "bf16"), (True, False, "cuda", "fp32")],
 )
 def test_build_config_records_the_resolved_device(
-    monkeypatch: pytest.MonkeyPatch, available: bool, bf16: bool, device: str, precision: str
+    monkeypatch: pytest.MonkeyPatch,
+    tmp_path: Path,
+    available: bool,
+    bf16: bool,
+    device: str,
+    precision: str,
 ) -> None:
     gpu(monkeypatch, available=available, bf16=bf16)
     monkeypatch.setattr(torch.cpu, "_is_amx_tile_supported", lambda: False)
     monkeypatch.setattr(torch.cpu, "_is_avx512_bf16_supported", lambda: False)
-    cfg = build_config(preset_name="quick", env="reach", reward="dense", algo="icac", seed=0)
+    auto = tmp_path / "auto.json"
+    auto.write_text(json.dumps({"agent": {"precision": "auto"}}))
+    cfg = build_config(
+        preset_name="quick", env="reach", reward="dense", algo="icac", seed=0, config_file=auto
+    )
     assert (cfg.agent.device, cfg.agent.precision) == (device, precision)
     assert json.loads(cfg.to_json())["agent"]["device"] == device
-    paper = build_config(preset_name="paper", env="reach", reward="dense", algo="icac", seed=0)
-    assert (paper.agent.device, paper.agent.precision) == (device, precision)  # auto, as quick
-    tiny = build_config(preset_name="tiny", env="dot", reward="dense", algo="icac", seed=0)
-    assert (tiny.agent.device, tiny.agent.precision) == (device, "fp32")
+    for name, env in (("paper", "reach"), ("tiny", "dot")):  # fp32 presets: only the device
+        plain = build_config(preset_name=name, env=env, reward="dense", algo="icac", seed=0)
+        assert (plain.agent.device, plain.agent.precision) == (device, "fp32")
 
 
 def test_build_config_rejects_cuda_without_a_gpu(

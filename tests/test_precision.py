@@ -1,4 +1,5 @@
 """Precision "auto" on the CPU: bf16 only where it computes bf16 natively; into config.json.
+Every preset runs fp32.
 
 The same rule on cuda is in test_device.py.
 """
@@ -6,6 +7,8 @@ The same rule on cuda is in test_device.py.
 from __future__ import annotations
 
 import copy
+import json
+from pathlib import Path
 
 import pytest
 import torch
@@ -45,24 +48,35 @@ def test_explicit_choices_are_kept(monkeypatch: pytest.MonkeyPatch, amx: bool) -
         assert torch.nn.Linear(4, 4)(torch.ones(2, 4)).dtype == torch.float32
 
 
-def test_quick_and_paper_are_auto_tiny_is_fp32() -> None:
-    assert preset("quick", "reach").precision == "auto"
-    assert preset("paper", "reach").precision == "auto"  # bf16 where native: 5x (benchmarks.md)
-    assert preset("tiny", "dot").precision == "fp32"  # the learning tests' exact numerics
+@pytest.mark.parametrize("name", ["paper", "quick", "tiny"])
+def test_every_preset_is_fp32_even_where_bf16_is_native(
+    monkeypatch: pytest.MonkeyPatch, name: str
+) -> None:
+    """bf16 tested 2.1 lower on sparse reach (docs/results.md, the twenty-fifth look)."""
+    _cpu(monkeypatch, amx=True, avx512_bf16=True)
+    env = "dot" if name == "tiny" else "reach"
+    assert preset(name, env).precision == "fp32"
+    cfg = build_config(preset_name=name, env=env, reward="dense", algo="icac", seed=0)
+    assert cfg.agent.precision == "fp32"
 
 
 @pytest.mark.parametrize(("amx", "expected"), [(False, "fp32"), (True, "bf16")])
 def test_build_config_records_the_resolved_precision(
-    monkeypatch: pytest.MonkeyPatch, amx: bool, expected: str
+    monkeypatch: pytest.MonkeyPatch, tmp_path: Path, amx: bool, expected: str
 ) -> None:
     _cpu(monkeypatch, amx=amx, avx512_bf16=False)
-    cfg = build_config(preset_name="quick", env="reach", reward="dense", algo="icac", seed=0)
+    overrides = tmp_path / "auto.json"
+    overrides.write_text(json.dumps({"agent": {"precision": "auto"}}))
+    cfg = build_config(
+        preset_name="quick",
+        env="reach",
+        reward="dense",
+        algo="icac",
+        seed=0,
+        config_file=overrides,
+    )
     assert cfg.agent.precision == expected
     assert f'"precision": "{expected}"' in cfg.to_json()
-    paper = build_config(preset_name="paper", env="reach", reward="dense", algo="icac", seed=0)
-    assert paper.agent.precision == expected
-    tiny = build_config(preset_name="tiny", env="dot", reward="dense", algo="icac", seed=0)
-    assert tiny.agent.precision == "fp32"
 
 
 def test_bf16_runs_the_cae_while_the_value_and_actor_heads_stay_fp32() -> None:
