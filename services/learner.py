@@ -514,7 +514,7 @@ class LearnerService:
         for index, record in enumerate(log_file):
             if index == n_ckpt and ckpt is not None:
                 self._load_checkpoint_state(ckpt)
-            scored = _scored_from_record(record)
+            scored = scored_from_record(record)
             if index >= n_ckpt:
                 self.core.score(scored.episode)
             self.core.store(scored)
@@ -572,6 +572,7 @@ def episode_of(msg: EpisodeMsg) -> Episode:
     )
 
 
-def _scored_from_record(record: LoggedEpisode) -> ScoredEpisode:
+def scored_from_record(record: LoggedEpisode) -> ScoredEpisode:
+    """The episode of a log record with the rewards it was stored with (resume, analysis)."""
     episode = episode_of(record.episode)
     return ScoredEpisode(episode, record.rewards_int.to_numpy(), record.rewards_total.to_numpy())
