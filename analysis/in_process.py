@@ -7,7 +7,8 @@ resolved RunConfig) and metrics.jsonl: an "episode" line per training episode an
 line per test trial (schedule.eval_every, 20 held-out targets; with the return per target),
 keyed by "episodes" as the learner's metrics are. The test trials are printed as they end.
 ``--policy-lag L`` acts with the policy L updates old, as the distributed workers do; each
-episode line then holds its "policy_lag", which icac-plot --per-run shows.
+episode line then holds its "policy_lag", which icac-plot --per-run shows. ``--stream`` picks
+the generator of the env seed, the exploration noise and the test trials (STREAMS).
 
     OMP_NUM_THREADS=1 .venv/bin/python analysis/in_process.py --algo ddpg --seed 0 \\
         --episodes 3000 --out runs/in-process/reach-sparse-ddpg-s0
@@ -34,6 +35,14 @@ from icac.services.cli_common import config_from
 from icac.services.config import ConfigError, RunConfig
 from icac.services.metrics import MetricsLog
 from icac.services.plot import METRICS_FILES
+from icac.sim_workers.worker import worker_rng
+
+STREAMS = {
+    # the learner's LearnerCore starts its own generator (minibatches, mirror) from the same seed
+    "run": "default_rng(seed), as the learner's generator",
+    "worker": "the system's one sim worker's (worker_rng(cfg, 'sim-0')): its run, in process",
+    "fresh": "default_rng([seed, 1]): shared with neither the learner nor a system worker",
+}
 
 
 class RunWriter:
@@ -67,6 +76,15 @@ def add_train_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--config", type=Path, default=None, help="JSON overrides, as icac-experiment")
 
 
+def stream(cfg: RunConfig, name: str) -> np.random.Generator:
+    """The acting side's generator named `name` (STREAMS)."""
+    if name == "worker":
+        return worker_rng(cfg, "sim-0")
+    if name == "fresh":
+        return np.random.default_rng([cfg.agent.seed, 1])
+    return np.random.default_rng(cfg.agent.seed)
+
+
 def train(
     cfg: RunConfig,
     env: gym.Env,
@@ -74,14 +92,15 @@ def train(
     actor: ActorCore,
     on_record: Callable[[dict[str, Any]], None],
     policy_lag: int = 0,
+    stream_name: str = "run",
 ) -> None:
-    """`cfg`'s episodes and test trials on the cores, seeded by the agent's seed."""
+    """`cfg`'s episodes and test trials on the cores, acting on the stream named `stream_name`."""
     run_in_process(
         env,
         learner,
         actor,
         cfg.schedule.episodes,
-        np.random.default_rng(cfg.agent.seed),
+        stream(cfg, stream_name),
         eval_every=cfg.schedule.eval_every,
         eval_episodes=cfg.schedule.eval_episodes,
         policy_lag=policy_lag,
@@ -99,6 +118,14 @@ def parser() -> argparse.ArgumentParser:
         default=0,
         help="act each training episode with the policy this many updates old, as the "
         "distributed system's workers do (about 4 with two workers; default 0: the latest)",
+    )
+    p.add_argument(
+        "--stream",
+        choices=list(STREAMS),
+        default="run",
+        help="generator of the env seed, exploration noise and test trials: "
+        + "; ".join(f"{k}: {v}" for k, v in STREAMS.items())
+        + " (default run)",
     )
     return p
 
@@ -124,7 +151,7 @@ def main(argv: list[str] | None = None) -> int:
                   f"({time.monotonic() - started:.0f} s)", flush=True)  # fmt: skip
 
     try:
-        train(cfg, env, learner, actor, record, args.policy_lag)
+        train(cfg, env, learner, actor, record, args.policy_lag, args.stream)
     finally:
         writer.close()
         env.close()

@@ -7,6 +7,8 @@ from collections.abc import Callable
 from pathlib import Path
 from types import ModuleType
 
+import numpy as np
+
 from icac.services.plot import learning_stats, load_run
 
 
@@ -54,3 +56,18 @@ def test_a_lagged_in_process_run_logs_its_policy_lag_for_icac_plot(
     assert main([*argv, "--out", str(tmp_path / "other"), "--policy-lag", "-1"]) == 2
     assert "--policy-lag must be 0 or more, got -1" in capsys.readouterr().err
     assert not (tmp_path / "other").exists()
+
+
+def test_the_acting_stream_is_the_runs_a_system_workers_or_a_fresh_one(
+    load_analysis: Callable[[str], ModuleType],
+) -> None:
+    from icac.services.config import build_config
+    from icac.sim_workers.worker import worker_rng
+
+    module = load_analysis("in_process")
+    cfg = build_config(preset_name="tiny", env="reach", reward="sparse", algo="icac", seed=3)
+    first = {name: module.stream(cfg, name).random(4).tolist() for name in module.STREAMS}
+    assert first["run"] == np.random.default_rng(3).random(4).tolist()  # the learner's seed
+    assert first["worker"] == worker_rng(cfg, "sim-0").random(4).tolist()
+    assert len({tuple(v) for v in first.values()}) == 3
+    assert module.parser().parse_args(["--out", "x"]).stream == "run"
