@@ -1,8 +1,8 @@
 """Named configs: `paper` (Sec. 3.1 exactly), `quick` (same algorithm, CPU-sized), `tiny` (Dot).
 
 Every preset runs fp32: bf16 autocast (precision "bf16" or "auto") is faster where the hardware
-computes it natively, but on sparse reach it tested 2.1 lower on eight of eight paired seeds
-(docs/results.md, the twenty-fifth look), so it is a choice, not a default.
+computes it natively, but on sparse reach in process it tested 2.1 lower on eight of eight
+paired seeds (docs/results.md, the twenty-fifth look), so it is a choice, not a default.
 
 The env-specific numbers (image size per preset, training ratio) live in one table.
 """

@@ -52,7 +52,7 @@ def test_explicit_choices_are_kept(monkeypatch: pytest.MonkeyPatch, amx: bool) -
 def test_every_preset_is_fp32_even_where_bf16_is_native(
     monkeypatch: pytest.MonkeyPatch, name: str
 ) -> None:
-    """bf16 tested 2.1 lower on sparse reach (docs/results.md, the twenty-fifth look)."""
+    """bf16 tested 2.1 lower on sparse reach in process (docs/results.md, the twenty-fifth look)."""
     _cpu(monkeypatch, amx=True, avx512_bf16=True)
     env = "dot" if name == "tiny" else "reach"
     assert preset(name, env).precision == "fp32"
