@@ -8,7 +8,9 @@ line per test trial (schedule.eval_every, 20 held-out targets; with the return p
 keyed by "episodes" as the learner's metrics are. The test trials are printed as they end.
 ``--policy-lag L`` acts with the policy L updates old, as the distributed workers do; each
 episode line then holds its "policy_lag", which icac-plot --per-run shows. ``--stream`` picks
-the generator of the env seed, the exploration noise and the test trials (STREAMS).
+the generator of the env seed, the exploration noise and the test trials (STREAMS),
+``--learner-stream`` the one of the learner's minibatches and mirror flags (LEARNER_STREAMS).
+OUT/in_process.json records the streams and the policy lag.
 
     OMP_NUM_THREADS=1 .venv/bin/python analysis/in_process.py --algo ddpg --seed 0 \\
         --episodes 3000 --out runs/in-process/reach-sparse-ddpg-s0
@@ -17,6 +19,7 @@ the generator of the env seed, the exploration noise and the test trials (STREAM
 from __future__ import annotations
 
 import argparse
+import json
 import sys
 import time
 from collections.abc import Callable
@@ -43,18 +46,25 @@ STREAMS = {
     "worker": "the system's one sim worker's (worker_rng(cfg, 'sim-0')): its run, in process",
     "fresh": "default_rng([seed, 1]): shared with neither the learner nor a system worker",
 }
+LEARNER_STREAMS = {
+    "seed": "default_rng(seed), LearnerCore's own (the system's learner draws the same)",
+    "apart": "default_rng([seed, 2]): shared with no acting stream",
+    "actor": "the acting stream's (--stream), from its first word: the two share their words",
+}
 
 
 class RunWriter:
-    """OUT/config.json and OUT/metrics.jsonl (services.metrics.MetricsLog) of one in-process
-    run; refuses an OUT that already holds a run's metrics."""
+    """OUT/config.json, OUT/in_process.json (`options`: what the config does not hold) and
+    OUT/metrics.jsonl (services.metrics.MetricsLog) of one in-process run; refuses an OUT that
+    already holds a run's metrics."""
 
-    def __init__(self, out: Path, cfg: RunConfig) -> None:
+    def __init__(self, out: Path, cfg: RunConfig, options: dict[str, Any]) -> None:
         if any((out / name).exists() for name in METRICS_FILES):
             raise ConfigError(f"{out} already holds a run's metrics; choose another --out")
         try:
             out.mkdir(parents=True, exist_ok=True)
             (out / "config.json").write_text(cfg.to_json())
+            (out / "in_process.json").write_text(json.dumps(options, indent=2) + "\n")
             self._log = MetricsLog(out / METRICS_FILES[0])
         except OSError as err:
             raise ConfigError(f"cannot write the run directory {out}: {err}") from err
@@ -82,6 +92,15 @@ def stream(cfg: RunConfig, name: str) -> np.random.Generator:
         return worker_rng(cfg, "sim-0")
     if name == "fresh":
         return np.random.default_rng([cfg.agent.seed, 1])
+    return np.random.default_rng(cfg.agent.seed)
+
+
+def learner_stream(cfg: RunConfig, name: str, acting: str) -> np.random.Generator:
+    """The learner's generator named `name` (LEARNER_STREAMS), beside the acting stream `acting`."""
+    if name == "apart":
+        return np.random.default_rng([cfg.agent.seed, 2])
+    if name == "actor":
+        return stream(cfg, acting)
     return np.random.default_rng(cfg.agent.seed)
 
 
@@ -127,6 +146,14 @@ def parser() -> argparse.ArgumentParser:
         + "; ".join(f"{k}: {v}" for k, v in STREAMS.items())
         + " (default run)",
     )
+    p.add_argument(
+        "--learner-stream",
+        choices=list(LEARNER_STREAMS),
+        default="seed",
+        help="generator of the learner's minibatches and mirror flags: "
+        + "; ".join(f"{k}: {v}" for k, v in LEARNER_STREAMS.items())
+        + " (default seed)",
+    )
     return p
 
 
@@ -137,11 +164,13 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     try:
         cfg = config_from(args, args.episodes)
-        writer = RunWriter(args.out, cfg)
+        options = {k: vars(args)[k] for k in ("stream", "learner_stream", "policy_lag")}
+        writer = RunWriter(args.out, cfg, options)
     except ConfigError as err:
         print(f"in_process: {err}", file=sys.stderr)
         return 2
     env, learner, actor = build_cores(cfg, cfg.agent)
+    learner.rng = learner_stream(cfg, args.learner_stream, args.stream)
     started = time.monotonic()
 
     def record(r: dict[str, Any]) -> None:

@@ -71,3 +71,36 @@ def test_the_acting_stream_is_the_runs_a_system_workers_or_a_fresh_one(
     assert first["worker"] == worker_rng(cfg, "sim-0").random(4).tolist()
     assert len({tuple(v) for v in first.values()}) == 3
     assert module.parser().parse_args(["--out", "x"]).stream == "run"
+
+
+def test_the_learners_stream_is_its_seeds_one_apart_or_the_acting_streams(
+    load_analysis: Callable[[str], ModuleType], tmp_path: Path, monkeypatch
+) -> None:
+    from icac.services.config import build_config
+
+    module = load_analysis("in_process")
+    cfg = build_config(preset_name="tiny", env="reach", reward="sparse", algo="icac", seed=3)
+    words = {
+        (name, acting): module.learner_stream(cfg, name, acting).random(4).tolist()
+        for name in module.LEARNER_STREAMS
+        for acting in module.STREAMS
+    }
+    assert words["seed", "fresh"] == np.random.default_rng(3).random(4).tolist()  # LearnerCore's
+    for acting in module.STREAMS:  # "actor" shares the acting stream's words from the first
+        assert words["actor", acting] == module.stream(cfg, acting).random(4).tolist()
+        assert words["apart", acting] == words["apart", "run"]
+    assert words["apart", "run"] not in [
+        module.stream(cfg, a).random(4).tolist() for a in module.STREAMS
+    ]
+    # the learner draws from the stream named, and the run directory records the streams
+    made: dict[str, object] = {}
+    build, named = module.build_cores, module.learner_stream
+    monkeypatch.setattr(module, "build_cores", lambda *a: made.setdefault("cores", build(*a)))
+    monkeypatch.setattr(module, "learner_stream", lambda *a: made.setdefault("rng", named(*a)))
+    out = tmp_path / "reach-sparse-icac-s3"
+    argv = ["--seed", "3", "--preset", "tiny", "--episodes", "2", "--out", str(out)]
+    assert module.main([*argv, "--stream", "fresh", "--learner-stream", "actor"]) == 0
+    assert made["cores"][1].rng is made["rng"]
+    options = json.loads((out / "in_process.json").read_text())
+    assert options == {"stream": "fresh", "learner_stream": "actor", "policy_lag": 0}
+    assert module.parser().parse_args(["--out", "x"]).learner_stream == "seed"
