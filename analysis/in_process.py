@@ -8,7 +8,8 @@ line per test trial (schedule.eval_every, 20 held-out targets; with the return p
 keyed by "episodes" as the learner's metrics are. The test trials are printed as they end.
 ``--policy-lag L`` acts with the policy L updates old, as the distributed workers do; each
 episode line then holds its "policy_lag", which icac-plot --per-run shows. ``--stream`` picks
-the generator of the env seed, the exploration noise and the test trials (STREAMS),
+the generator of the env seed, the exploration noise and the test trials (STREAMS; by default
+the system's one worker's, so the loop makes the system's run),
 ``--learner-stream`` the one of the learner's minibatches and mirror flags (LEARNER_STREAMS).
 OUT/in_process.json records the streams and the policy lag.
 
@@ -42,10 +43,11 @@ from icac.sim_workers.worker import worker_rng
 
 STREAMS = {
     # the learner's LearnerCore starts its own generator (minibatches, mirror) from the same seed
-    "run": "default_rng(seed), as the learner's generator",
+    "run": "default_rng(seed): the learner's words, coupled (the default before 20 Dec 2026)",
     "worker": "the system's one sim worker's (worker_rng(cfg, 'sim-0')): its run, in process",
     "fresh": "default_rng([seed, 1]): shared with neither the learner nor a system worker",
 }
+DEFAULT_STREAM = "worker"  # as the system acts; "run" led on the seeds configs were chosen on
 LEARNER_STREAMS = {
     "seed": "default_rng(seed), LearnerCore's own (the system's learner draws the same)",
     "apart": "default_rng([seed, 2]): shared with no acting stream",
@@ -111,7 +113,7 @@ def train(
     actor: ActorCore,
     on_record: Callable[[dict[str, Any]], None],
     policy_lag: int = 0,
-    stream_name: str = "run",
+    stream_name: str = DEFAULT_STREAM,
 ) -> None:
     """`cfg`'s episodes and test trials on the cores, acting on the stream named `stream_name`."""
     run_in_process(
@@ -141,10 +143,10 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument(
         "--stream",
         choices=list(STREAMS),
-        default="run",
+        default=DEFAULT_STREAM,
         help="generator of the env seed, exploration noise and test trials: "
         + "; ".join(f"{k}: {v}" for k, v in STREAMS.items())
-        + " (default run)",
+        + f" (default {DEFAULT_STREAM})",
     )
     p.add_argument(
         "--learner-stream",

@@ -70,7 +70,7 @@ def test_the_acting_stream_is_the_runs_a_system_workers_or_a_fresh_one(
     assert first["run"] == np.random.default_rng(3).random(4).tolist()  # the learner's seed
     assert first["worker"] == worker_rng(cfg, "sim-0").random(4).tolist()
     assert len({tuple(v) for v in first.values()}) == 3
-    assert module.parser().parse_args(["--out", "x"]).stream == "run"
+    assert module.parser().parse_args(["--out", "x"]).stream == "worker"  # as the system acts
 
 
 def test_the_learners_stream_is_its_seeds_one_apart_or_the_acting_streams(
