@@ -13,6 +13,7 @@ import numpy as np
 import torch
 import torch._dynamo.exc
 from torch import nn
+from torch.nn import functional as F
 
 from icac.agent.config import AgentConfig, CAEConfig, Device, Precision
 from icac.agent.ddpg_networks import DDPGActor, DDPGCritic, uniform_linear
@@ -116,17 +117,21 @@ def _conv_stack(in_ch: int, filters: tuple[int, ...], kernel: int) -> list[nn.Mo
 
 
 class Encoder(nn.Module):
-    """f_ω: convs (cae.encoder_filters) → flatten → dense(phi_dim, ReLU) = φ_s."""
+    """f_ω: convs (cae.encoder_filters) → flatten → dense(phi_dim, ReLU or leaky) = φ_s."""
 
     def __init__(self, cae: CAEConfig, obs_shape: tuple[int, int, int]) -> None:
         super().__init__()
         h, w, c = obs_shape
         self.convs = nn.Sequential(*_conv_stack(c, cae.encoder_filters, cae.kernel_size))
         self.dense = nn.Linear(h * w * cae.encoder_filters[-1], cae.phi_dim)
+        self.negative_slope = cae.phi_negative_slope
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         """Float NCHW images → φ [N, phi_dim]."""
-        return torch.relu(self.dense(self.convs(x).flatten(1)))
+        pre = self.dense(self.convs(x).flatten(1))
+        if self.negative_slope == 0.0:
+            return torch.relu(pre)
+        return F.leaky_relu(pre, self.negative_slope)
 
 
 class Decoder(nn.Module):

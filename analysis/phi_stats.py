@@ -44,5 +44,6 @@ def probe_r2(phi: np.ndarray, y: np.ndarray, train_fraction: float = 0.75) -> fl
 
 
 def active_units(phi: np.ndarray) -> int:
-    """φ units that vary over the frames (a dead ReLU is 0 on all of them)."""
-    return int((phi.std(axis=0) > 1e-6).sum())
+    """φ units above zero on some frame, varying over them (a dead ReLU is 0 on all of them; a
+    leaky unit below zero on all of them is counted out too, though its gradient lives)."""
+    return int(((phi > 0).any(axis=0) & (phi.std(axis=0) > 1e-6)).sum())

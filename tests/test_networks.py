@@ -50,6 +50,25 @@ def test_cae_heads_shapes_and_ranges() -> None:
     assert sum(isinstance(m, torch.nn.Conv2d) for m in [*enc.modules(), *dec.modules()]) == 7
 
 
+def test_phi_negative_slope_keeps_a_gradient_below_zero_and_zero_is_relu() -> None:
+    cfg = AgentConfig()
+    cfg.cae.encoder_filters = (2, 2, 2)
+    obs_shape = (6, 6, 3)
+    x = to_float_nchw(np.random.default_rng(1).integers(0, 256, (4, *obs_shape), dtype=np.uint8))
+    relu = Encoder(cfg.cae, obs_shape)
+    with torch.no_grad():  # every φ unit below zero on every image
+        relu.dense.bias.fill_(-100.0)
+    cfg.cae.phi_negative_slope = 0.01
+    leaky = Encoder(cfg.cae, obs_shape)
+    leaky.load_state_dict(relu.state_dict())
+    pre = relu.dense(relu.convs(x).flatten(1))
+    assert torch.equal(relu(x), torch.zeros_like(pre))
+    assert torch.allclose(leaky(x), 0.01 * pre)
+    leaky(x).sum().backward(), relu(x).sum().backward()
+    assert relu.dense.bias.grad.abs().max() == 0.0  # a dead ReLU unit learns nothing
+    assert torch.allclose(leaky.dense.bias.grad, torch.full((16,), 0.04))  # 4 images · 0.01
+
+
 def test_soft_update_arithmetic() -> None:
     target, source = torch.nn.Linear(2, 1), torch.nn.Linear(2, 1)
     with torch.no_grad():
