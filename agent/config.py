@@ -51,8 +51,8 @@ class CAEConfig(_Strict):
     # killed φ units in the first updates and delayed the target's encoding ~8× (docs/results.md)
     output_bias: Literal["data_mean", "default"] = "data_mean"
     # φ's activation for negative inputs: 0 is the paper's ReLU; a slope s > 0 makes it leaky
-    # (max(x, s·x)). The first Adam steps push most φ units below zero (towards the mean image);
-    # a ReLU unit there never comes back, and runs left with 2 of 16 learned nothing
+    # (max(x, s·x)). The first RL updates push most φ units below zero (reconstruction alone
+    # far fewer); a ReLU unit there never comes back, and runs left with 2 of 16 learned nothing
     # (docs/results.md, "The twenty-seventh look")
     phi_negative_slope: float = Field(0.0, ge=0.0, lt=1.0)
 
