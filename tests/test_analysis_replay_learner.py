@@ -7,6 +7,7 @@ from pathlib import Path
 from types import ModuleType
 
 import numpy as np
+import torch
 
 from icac.agent.actor_core import ActorCore
 from icac.agent.loop import rollout
@@ -25,6 +26,7 @@ def _run_dir(tmp_path: Path, episodes: int) -> Path:
     run.mkdir()
     (run / "config.json").write_text(cfg.to_json())
     env = make_env(cfg.env)
+    torch.manual_seed(cfg.agent.seed)  # the logged policy, not whatever earlier tests left
     actor = ActorCore(cfg.agent, cfg.obs_shape, 2, env.unwrapped.action_scale_deg)
     rng = np.random.default_rng(0)
     log = EpisodeLog(run)
