@@ -97,9 +97,10 @@ def run_in_process(
 ) -> list[dict[str, Any]]:
     """Train for `episodes` episodes; every `eval_every` of them, evaluate. Returns metric records.
 
-    Records are {"kind": "episode", ...} per training episode and {"kind": "eval", ...} per test
-    trial; `on_record` is called with each record as it is made. With `policy_lag` L > 0 each
-    training episode is acted with the policy of L updates before the learner's latest, as the
+    Records are {"kind": "episode", ...} per training episode (with Deep ICAC's "itm_nodes"
+    after ingesting it, as the learner's lines have) and {"kind": "eval", ...} per test trial;
+    `on_record` is called with each record as it is made. With `policy_lag` L > 0 each training
+    episode is acted with the policy of L updates before the learner's latest, as the
     distributed system's workers act (its policy lag), and records its "policy_lag"; test
     trials use the latest policy, as the learner pins it.
     """
@@ -123,6 +124,7 @@ def run_in_process(
             train_step()
         lag = {"policy_lag": learner.updates - episode.policy_version} if policy_lag else {}
         scored = learner.ingest(episode)
+        nodes = {} if learner.intrinsic is None else {"itm_nodes": learner.intrinsic.num_nodes}
         metrics: dict[str, float] = {}
         while learner.can_train():
             metrics = train_step()
@@ -139,6 +141,7 @@ def run_in_process(
             "joints_at_bound": episode.joints_at_bound(),
             "updates": learner.updates,
             **lag,
+            **nodes,
             **metrics,
         }
         new = [record]

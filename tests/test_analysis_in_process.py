@@ -31,6 +31,8 @@ def test_an_in_process_run_is_a_run_directory_icac_plot_reads(
     evals = [e for e in evals if e["kind"] == "eval"]
     assert [len(e["returns"]) for e in evals] == [2, 2]  # per target, as the learner logs them
     assert all(sum(e["returns"]) / 2 == e["mean_return"] for e in evals)
+    lines = [json.loads(line) for line in (out / "metrics.jsonl").read_text().splitlines()]
+    assert not any("itm_nodes" in line for line in lines)  # DDPG has no map
     # a second run into the same directory is refused, and the first run's files are kept
     before = (out / "metrics.jsonl").read_text()
     assert main([*argv, "--out", str(out)]) == 2
@@ -53,6 +55,9 @@ def test_a_lagged_in_process_run_logs_its_policy_lag_for_icac_plot(
     assert main([*argv, "--out", str(out), "--policy-lag", "2"]) == 0
     lags = load_run(out).train_lag.tolist()
     assert lags[0] == 0 and max(lags) == 2 and all(0 <= lag <= 2 for lag in lags), lags
+    lines = [json.loads(line) for line in (out / "metrics.jsonl").read_text().splitlines()]
+    nodes = [line["itm_nodes"] for line in lines if line["kind"] == "episode"]
+    assert len(nodes) == 6 and min(nodes) >= 2, nodes  # the map after each ingested episode
     assert main([*argv, "--out", str(tmp_path / "other"), "--policy-lag", "-1"]) == 2
     assert "--policy-lag must be 0 or more, got -1" in capsys.readouterr().err
     assert not (tmp_path / "other").exists()
