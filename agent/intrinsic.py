@@ -182,8 +182,9 @@ class IntrinsicMotivation:
     def _adapt_map(self, phi: np.ndarray) -> int:
         """itm.update, then drop the predictors (and histories) of the nodes it deleted."""
         n = self.itm.update(phi)
-        for node_id in set(self.predictors) - set(self.itm.ids.tolist()):
-            del self.predictors[node_id], self._errors[node_id]
+        for node_id in self.itm.removed_ids.tolist():
+            self.predictors.pop(node_id, None)  # a node never matched has no predictor yet
+            self._errors.pop(node_id, None)
         return n
 
     def _predictor(self, node_id: int) -> LocalPredictor:

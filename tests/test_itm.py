@@ -64,10 +64,12 @@ def test_orphan_node_is_deleted_and_ids_stay_stable() -> None:
     assert itm.update(np.array([0.5, 1.0])) == 0
     np.testing.assert_array_equal(itm.nodes, [[0, 0], [0, -3], [3, 0]])
     np.testing.assert_array_equal(itm.ids, [0, 2, 3])
+    np.testing.assert_array_equal(itm.removed_ids, [1])
     assert itm.edges == {(0, 1), (0, 2)}
     # A new node gets a fresh id, never the deleted one's.
     assert itm.update(np.array([-5.0, 0.0])) == 0
     np.testing.assert_array_equal(itm.ids, [0, 2, 3, 4])
+    assert itm.removed_ids.size == 0  # the last update's removals only
     assert itm.nearest(np.array([3.2, 0.1])) == 2  # rows shifted, the id of (3, 0) is still 3
 
 
@@ -93,7 +95,22 @@ def test_remove_close_second() -> None:
     # ‖w_n − w_n'‖ = 1 < e_max / 2 = 2: n' = (1, 0) is removed with its edge.
     np.testing.assert_array_equal(itm.nodes, [[0, 0], [-5, 0]])
     np.testing.assert_array_equal(itm.ids, [0, 2])
+    np.testing.assert_array_equal(itm.removed_ids, [1])
     assert itm.edges == {(0, 1)}
+
+
+def test_neighbour_sets_stay_symmetric_and_removals_are_reported_over_a_long_stream() -> None:
+    itm = ITM(e_max=0.5, adapt_rate=0.5, remove_close_second=True)  # winners move: some merge
+    removed = []
+    for x in np.random.default_rng(0).normal(scale=3.0, size=(1000, 2)):
+        before = set(itm.ids.tolist())
+        itm.update(x)
+        assert set(itm.removed_ids.tolist()) == before - set(itm.ids.tolist())
+        removed += itm.removed_ids.tolist()
+    assert removed  # the stream did remove nodes
+    assert all(0 <= i < j < len(itm) for i, j in itm.edges)
+    for i in range(len(itm)):
+        assert itm.neighbours(i) == {b if a == i else a for a, b in itm.edges if i in (a, b)}
 
 
 def test_state_round_trip_and_validation() -> None:
