@@ -163,9 +163,10 @@ class ITM:
         """Delete edgeless `rows`, renumber the rest and return the new row of `keep`."""
         if not rows:
             return keep
-        survivors = np.setdiff1d(np.arange(len(self.nodes)), sorted(rows))
+        gone = sorted(rows)
+        survivors = np.setdiff1d(np.arange(len(self.nodes)), gone)
         new_row = {int(old): new for new, old in enumerate(survivors)}
-        self.removed_ids = self.ids[sorted(rows)]
+        self.removed_ids = self.ids[gone]
         self.nodes, self.ids = self.nodes[survivors], self.ids[survivors]
         self._adjacent = [{new_row[j] for j in self._adjacent[old]} for old in survivors]
         return new_row[keep]

@@ -44,8 +44,8 @@ class Probe:
     def __init__(self, im: IntrinsicMotivation, seed: int, episodes: int) -> None:
         self.im, self.episodes = im, episodes
         self.rng = np.random.default_rng(seed)
-        self.hot = self.rng.choice(im.num_nodes, size=min(HOT, im.num_nodes), replace=False)
-        self.hot_ids = im.itm.ids[self.hot]
+        hot = self.rng.choice(im.num_nodes, size=min(HOT, im.num_nodes), replace=False)
+        self.hot_ids = im.itm.ids[hot]
         for _ in range(4):  # the hot nodes get their predictors before anything is timed
             self.episode_rewards()
 
