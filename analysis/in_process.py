@@ -35,6 +35,7 @@ from variants import add_run_arguments
 from icac.agent.actor_core import ActorCore
 from icac.agent.learner_core import LearnerCore
 from icac.agent.loop import run_in_process
+from icac.services import environment
 from icac.services.cli_common import config_from
 from icac.services.config import ConfigError, RunConfig
 from icac.services.metrics import MetricsLog
@@ -56,7 +57,8 @@ LEARNER_STREAMS = {
 
 
 class RunWriter:
-    """OUT/config.json, OUT/in_process.json (`options`: what the config does not hold) and
+    """OUT/config.json, OUT/in_process.json (`options`: what the config does not hold),
+    OUT/environment.jsonl (services.environment: the machine and libraries) and
     OUT/metrics.jsonl (services.metrics.MetricsLog) of one in-process run; refuses an OUT that
     already holds a run's metrics."""
 
@@ -67,6 +69,7 @@ class RunWriter:
             out.mkdir(parents=True, exist_ok=True)
             (out / "config.json").write_text(cfg.to_json())
             (out / "in_process.json").write_text(json.dumps(options, indent=2) + "\n")
+            environment.append(out, "in_process")
             self._log = MetricsLog(out / METRICS_FILES[0])
         except OSError as err:
             raise ConfigError(f"cannot write the run directory {out}: {err}") from err

@@ -7,7 +7,7 @@ import logging
 import sys
 from pathlib import Path
 
-from icac.services import run_lock
+from icac.services import environment, run_lock
 from icac.services.cli_common import (
     StopFlag,
     add_run_flags,
@@ -35,7 +35,8 @@ def parser() -> argparse.ArgumentParser:
         prog="icac-learner",
         description="Run the Deep ICAC / Deep CACLA / DDPG learner: receives episodes from workers "
         "over Zenoh, trains, publishes policies and schedules test trials. Writes config.json, "
-        "metrics.jsonl, episodes.log and checkpoints/ into --run-dir.",
+        "environment.jsonl (the machine and libraries, a line per start), metrics.jsonl, "
+        "episodes.log and checkpoints/ into --run-dir.",
     )
     p.add_argument("--run-dir", type=Path, required=True, help="directory of this run")
     p.add_argument(
@@ -94,8 +95,10 @@ def main(argv: list[str] | None = None) -> int:
 def serve(
     args: argparse.Namespace, cfg: RunConfig, rerun_target: RerunTarget, recording_id: str
 ) -> int:
-    """Write config.json and run the learner service until its budget is done or a signal."""
+    """Write config.json and environment.jsonl's line, then run the learner service until its
+    budget is done or a signal."""
     (args.run_dir / "config.json").write_text(cfg.to_json())
+    environment.append(args.run_dir, "learner")
     stop = StopFlag().install()
     from icac.services.learner import LearnerService  # torch import after argument errors
     from icac.services.recorder import Recorder

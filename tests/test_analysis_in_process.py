@@ -33,6 +33,8 @@ def test_an_in_process_run_is_a_run_directory_icac_plot_reads(
     assert all(sum(e["returns"]) / 2 == e["mean_return"] for e in evals)
     lines = [json.loads(line) for line in (out / "metrics.jsonl").read_text().splitlines()]
     assert not any("itm_nodes" in line for line in lines)  # DDPG has no map
+    (env,) = [json.loads(line) for line in (out / "environment.jsonl").read_text().splitlines()]
+    assert env["role"] == "in_process" and env["packages"]["torch"]
     # a second run into the same directory is refused, and the first run's files are kept
     before = (out / "metrics.jsonl").read_text()
     assert main([*argv, "--out", str(out)]) == 2

@@ -201,6 +201,9 @@ def test_sigkill_learner_and_resume_loses_and_duplicates_nothing(tmp_path, endpo
     assert len(logged) == 70
     resumed = [e for e in metrics(run, "event") if e["what"] == "resumed"]
     assert resumed and resumed[0]["episodes"] >= 25 and resumed[0]["from_checkpoint"]
+    starts = [json.loads(line) for line in (run / "environment.jsonl").read_text().splitlines()]
+    assert [s["role"] for s in starts] == ["learner", "learner"]  # one line per start
+    assert "--resume" not in starts[0]["argv"] and "--resume" in starts[1]["argv"]
 
 
 @pytest.mark.timeout(900)
