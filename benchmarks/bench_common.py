@@ -8,7 +8,6 @@ the start and the end of each benchmark.
 from __future__ import annotations
 
 import os
-import platform
 import statistics
 import time
 from collections.abc import Callable
@@ -17,19 +16,12 @@ from pathlib import Path
 import numpy as np
 
 from icac.agent.episode import Episode
+from icac.services.environment import cpu_model
 
 # The worker-throughput figures in docs/benchmarks.md were measured with free-running workers
 # (`transport.sync` false, the default until 18 Dec 2026); the benchmarks that start a learner
 # name it so that a rerun measures the same thing.
 FREE_RUNNING = {"transport": {"sync": False}}
-
-
-def cpu_model() -> str:
-    """The CPU's model name from /proc/cpuinfo (Linux), else platform.processor()."""
-    for line in Path("/proc/cpuinfo").read_text().splitlines():
-        if line.startswith("model name"):
-            return line.split(":", 1)[1].strip()
-    return platform.processor() or "unknown CPU"
 
 
 def load() -> str:
