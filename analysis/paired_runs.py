@@ -3,8 +3,9 @@
 Each run's mean test-trial return over the trials from episode --from to --to, runs matched by
 the seed in their config.json. Prints a markdown table (seed, base, variant, difference), then
 the mean difference, its standard error, Student's t with n − 1 degrees of freedom and the
-two-sided p: how docs/results.md compares a variant with the same seeds' base runs. A seed
-that only one set has is named and left out.
+two-sided p: how docs/results.md compares a variant with the same seeds' base runs; then how
+many pairs a difference of this size would need, at this spread, to give p < 0.05 four times in
+five (the normal approximation). A seed that only one set has is named and left out.
 
     .venv/bin/python analysis/paired_runs.py --from 1000 --to 2000 \\
         --base docs/results/runs-eighteenth/arm-mirror750-reach-sparse-icac-s* \\
@@ -18,6 +19,7 @@ import math
 import sys
 from dataclasses import dataclass
 from pathlib import Path
+from statistics import NormalDist
 
 import numpy as np
 
@@ -25,6 +27,7 @@ from icac.services.config import ConfigError
 from icac.services.plot import first_episodes, load_run, tests_mean
 
 SIMPSON_STEPS = 4000  # intervals of the t density's integral: |error| < 1e-9 for df ≥ 1
+ALPHA, POWER = 0.05, 0.80  # the pairs-needed line: two-sided p < 0.05 in four runs of five
 
 
 def trials_mean(run_dir: Path, start: int, stop: int) -> tuple[int, float]:
@@ -81,6 +84,17 @@ def pair(base: dict[int, float], variant: dict[int, float]) -> Paired:
     return Paired({s: (base[s], variant[s]) for s in seeds}, mean, se, t, p)
 
 
+def pairs_needed(mean: float, sd: float, alpha: float = ALPHA, power: float = POWER) -> float:
+    """Pairs for a two-sided paired test at ``alpha`` to find a true ``mean`` difference with
+    probability ``power`` when the differences spread by ``sd``: ((z_α/2 + z_power) · sd / mean)²
+    (the normal approximation; two at least, as a paired test needs; infinite for no
+    difference)."""
+    if mean == 0.0:
+        return math.inf
+    z = NormalDist().inv_cdf(1.0 - alpha / 2) + NormalDist().inv_cdf(power)
+    return float(max(2, math.ceil((z * sd / abs(mean)) ** 2)))
+
+
 def report(result: Paired) -> str:
     """Markdown table of the pairs, then one line of the statistics."""
     lines = ["| seed | base | variant | difference |", "|---|---|---|---|"]
@@ -95,6 +109,12 @@ def report(result: Paired) -> str:
         f"\n{n} seeds: variant − base {result.mean:+.2f} ± {result.se:.2f} (standard error), "
         f"t = {result.t:.2f} with {n - 1} degrees of freedom, two-sided p = {result.p:.3f}; "
         f"the variant higher on {higher} of {n}"
+    )
+    sd = result.se * math.sqrt(n)
+    needed = pairs_needed(result.mean, sd)
+    lines.append(
+        f"a true difference of {abs(result.mean):.2f} at this spread (sd {sd:.2f}) needs "
+        f"{needed:g} pairs for p < {ALPHA:g} in {POWER:.0%} of experiments"
     )
     return "\n".join(lines)
 

@@ -45,6 +45,7 @@ def test_the_table_pairs_seeds_over_the_chosen_trials(paired_runs, tmp_path, cap
     assert "| 1 | 5.00 | 6.50 | +1.50 |" in out  # the trial at 250 is left out
     assert "| 2 | 5.00 | 6.50 | +1.50 |" in out
     assert "variant − base +1.50 ± 0.00" in out and "higher on 2 of 2" in out
+    assert "needs 2 pairs" in out  # no spread: the fewest a paired test takes
     assert "only in the base set: seeds [3]" in err and "only in the variant set: seeds [4]" in err
 
 
@@ -59,6 +60,12 @@ def test_the_statistics_are_student_s_paired_t(paired_runs) -> None:
 @pytest.mark.parametrize(("t", "df", "p"), [(2.365, 7, 0.0500), (12.706, 1, 0.0500), (0.0, 3, 1.0)])
 def test_two_sided_p_matches_the_t_table(paired_runs, t: float, df: int, p: float) -> None:
     assert paired_runs.t_two_sided_p(t, df) == pytest.approx(p, abs=2e-4)
+
+
+@pytest.mark.parametrize(("mean", "sd", "n"), [(0.2, 0.31, 19), (-1.0, 1.0, 8), (0.5, 0.0, 2)])
+def test_pairs_needed_is_the_normal_approximation(paired_runs, mean, sd, n) -> None:
+    assert paired_runs.pairs_needed(mean, sd) == n  # ((1.960 + 0.842) · sd / mean)², rounded up
+    assert paired_runs.pairs_needed(0.0, 1.0) == float("inf")
 
 
 def test_bad_sets_are_refused_with_the_reason(paired_runs, tmp_path, capsys) -> None:
