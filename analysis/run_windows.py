@@ -82,6 +82,11 @@ def nodes_cell(tail: Tail, windows: list[tuple[int, int]]) -> str:
     return ", ".join(str(tail.nodes[e]) for e in ends) if ends else "—"
 
 
+def _or_dash(value: float, spec: str) -> str:
+    """``value`` formatted by ``spec``, or '—' where the lines did not hold it (NaN)."""
+    return "—" if math.isnan(value) else format(value, spec)
+
+
 def table(runs: list[Path], windows: list[tuple[int, int]], threshold: float, last: int) -> str:
     """The markdown table: one row per run."""
     spans = [f"{a}–{b}" for a, b in windows]
@@ -92,8 +97,8 @@ def table(runs: list[Path], windows: list[tuple[int, int]], threshold: float, la
         run, tail = load_run(run_dir), read_tail(run_dir, last)
         cells = [Path(run_dir).name, str(run.train_returns.size)]
         cells += [window_cell(run, a, b, threshold) for a, b in windows]
-        rint = f"{tail.rint_per_step:.2f}" if run.algo == "icac" else "—"  # only ICAC has r_int
-        cells += [nodes_cell(tail, windows), rint, f"{tail.success:.0%}"]
+        rint = tail.rint_per_step if run.algo == "icac" else math.nan  # only ICAC has r_int
+        cells += [nodes_cell(tail, windows), _or_dash(rint, ".2f"), _or_dash(tail.success, ".0%")]
         lines.append("| " + " | ".join(cells) + " |")
     return "\n".join(lines) + f"\n\n(k/n): k of the window's n test trials at {threshold:g} or more"
 

@@ -54,6 +54,15 @@ def test_a_window_the_run_did_not_reach_shows_a_dash(run_windows, tmp_path, caps
     assert "| short | 10 | 2.00 (1/1) | — | 3 |" in capsys.readouterr().out
 
 
+def test_what_the_lines_lack_shows_a_dash(run_windows, tmp_path, capsys) -> None:
+    run = make_run(tmp_path, "old", "icac", {10: 2.0}, n=10)
+    lines = (run / "metrics.jsonl").read_text().splitlines()
+    bare = [json.dumps({k: v for k, v in json.loads(x).items() if k != "success"}) for x in lines]
+    (run / "metrics.jsonl").write_text("\n".join(bare) + "\n")  # a log without success
+    assert run_windows.main(["--windows", "0-10", str(run)]) == 0
+    assert "| old | 10 | 2.00 (0/1) | 3 | 0.50 | — |" in capsys.readouterr().out
+
+
 @pytest.mark.parametrize("text", ["1000", "a-b", "2000-1000", "-5-10"])
 def test_a_bad_window_is_refused_with_its_text(run_windows, text: str) -> None:
     with pytest.raises(ConfigError, match="window"):
