@@ -32,7 +32,6 @@ class Tail:
 
     nodes: dict[int, int]  # training episodes → ITM nodes after that episode (Deep ICAC only)
     rint_per_step: float  # over the last episodes; NaN where the lines lack it
-    success: float  # training success over the last episodes; NaN where unlogged
 
 
 def parse_windows(text: str) -> list[tuple[int, int]]:
@@ -50,7 +49,7 @@ def parse_windows(text: str) -> list[tuple[int, int]]:
 
 
 def read_tail(run_dir: Path, last: int) -> Tail:
-    """ITM nodes per episode and r_int per step / success over the last ``last`` episodes."""
+    """ITM nodes per episode and r_int per step over the last ``last`` episodes."""
     episodes = {}
     for rec in read_metrics(metrics_file(run_dir)):
         if rec.get("kind") == "episode" and isinstance(rec.get("episodes"), int):
@@ -59,12 +58,14 @@ def read_tail(run_dir: Path, last: int) -> Tail:
     nodes = {k: r["itm_nodes"] for k, r in episodes.items() if isinstance(r.get("itm_nodes"), int)}
     steps = sum(r.get("length", r.get("steps", 0)) for r in tail)  # in process / the learner
     rint = sum(r.get("return_int", math.nan) for r in tail)
-    success = [float(bool(r["success"])) for r in tail if "success" in r]
-    return Tail(
-        nodes=nodes,
-        rint_per_step=rint / steps if steps else math.nan,
-        success=float(np.mean(success)) if success else math.nan,
-    )
+    return Tail(nodes=nodes, rint_per_step=rint / steps if steps else math.nan)
+
+
+def tail_success(run: Run, last: int) -> float:
+    """Training success over the run's last ``last`` episodes that logged it; NaN if none did."""
+    logged = run.train_success[-last:]
+    logged = logged[~np.isnan(logged)]
+    return float(logged.mean()) if logged.size else math.nan
 
 
 def window_cell(run: Run, start: int, stop: int, threshold: float) -> str:
@@ -98,7 +99,11 @@ def table(runs: list[Path], windows: list[tuple[int, int]], threshold: float, la
         cells = [Path(run_dir).name, str(run.train_returns.size)]
         cells += [window_cell(run, a, b, threshold) for a, b in windows]
         rint = tail.rint_per_step if run.algo == "icac" else math.nan  # only ICAC has r_int
-        cells += [nodes_cell(tail, windows), _or_dash(rint, ".2f"), _or_dash(tail.success, ".0%")]
+        cells += [
+            nodes_cell(tail, windows),
+            _or_dash(rint, ".2f"),
+            _or_dash(tail_success(run, last), ".0%"),
+        ]
         lines.append("| " + " | ".join(cells) + " |")
     return "\n".join(lines) + f"\n\n(k/n): k of the window's n test trials at {threshold:g} or more"
 
