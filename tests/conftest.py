@@ -91,6 +91,19 @@ class Procs:
 ANALYSIS = Path(__file__).resolve().parents[1] / "analysis"
 
 
+def write_run_dir(root: Path, name: str, lines: Sequence[dict[str, Any]], **cfg: Any) -> Path:
+    """ROOT/NAME as a finished run dir: the tiny preset's reach config (``cfg`` overrides env,
+    reward, algo, seed) and ``lines`` as its metrics.jsonl."""
+    from icac.services.config import build_config
+
+    run = root / name
+    run.mkdir()
+    fields = {"env": "reach", "reward": "sparse", "algo": "icac", "seed": 0} | cfg
+    (run / "config.json").write_text(build_config(preset_name="tiny", **fields).to_json())
+    (run / "metrics.jsonl").write_text("".join(json.dumps(x) + "\n" for x in lines))
+    return run
+
+
 @pytest.fixture
 def load_analysis(monkeypatch: pytest.MonkeyPatch) -> Callable[[str], ModuleType]:
     """Imports analysis/NAME.py; its folder is on sys.path for the test (the scripts import

@@ -2,25 +2,20 @@
 
 from __future__ import annotations
 
-import json
 from collections.abc import Callable
 from pathlib import Path
 from types import ModuleType
 
 import pytest
+from conftest import write_run_dir
 
-from icac.services.config import ConfigError, build_config
+from icac.services.config import ConfigError
 
 
 def make_run(root: Path, name: str, seed: int, trials: dict[int, float]) -> Path:
     """A run dir of ``seed`` whose test trials at the given episodes return the given means."""
-    run = root / name
-    run.mkdir()
-    cfg = build_config(preset_name="tiny", env="reach", reward="sparse", algo="icac", seed=seed)
-    (run / "config.json").write_text(cfg.to_json())
     lines = [{"kind": "eval", "episodes": e, "mean_return": r} for e, r in trials.items()]
-    (run / "metrics.jsonl").write_text("".join(json.dumps(x) + "\n" for x in lines))
-    return run
+    return write_run_dir(root, name, lines, seed=seed)
 
 
 @pytest.fixture

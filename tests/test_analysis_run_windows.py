@@ -9,17 +9,14 @@ from pathlib import Path
 from types import ModuleType
 
 import pytest
+from conftest import write_run_dir
 
-from icac.services.config import ConfigError, build_config
+from icac.services.config import ConfigError
 
 
 def make_run(root: Path, name: str, algo: str, trials: dict[int, float], n: int) -> Path:
     """A run dir of ``n`` training episodes (r_int 0.5 a step, 4 steps, every other one a
     success, the map one node bigger every 10) and the given test trials."""
-    run = root / name
-    run.mkdir()
-    cfg = build_config(preset_name="tiny", env="reach", reward="sparse", algo=algo, seed=1)
-    (run / "config.json").write_text(cfg.to_json())
     lines = [
         {"kind": "episode", "episodes": e, "return_ext": 0.0, "return_int": 2.0, "length": 4}
         | {"success": e % 2 == 0}
@@ -27,8 +24,7 @@ def make_run(root: Path, name: str, algo: str, trials: dict[int, float], n: int)
         for e in range(1, n + 1)
     ]
     lines += [{"kind": "eval", "episodes": e, "mean_return": r} for e, r in trials.items()]
-    (run / "metrics.jsonl").write_text("".join(json.dumps(x) + "\n" for x in lines))
-    return run
+    return write_run_dir(root, name, lines, algo=algo, seed=1)
 
 
 @pytest.fixture

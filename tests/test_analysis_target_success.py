@@ -10,24 +10,20 @@ from types import ModuleType
 
 import numpy as np
 import pytest
+from conftest import write_run_dir
 
 
 @pytest.fixture(scope="module")
 def sparse_run(tmp_path_factory: pytest.TempPathFactory) -> Path:
     """A reach sparse run dir (tiny preset's config) whose test trials hit chosen targets."""
-    from icac.services.config import build_config
-
-    run = tmp_path_factory.mktemp("runs") / "reach-sparse-cacla-s0"
-    run.mkdir()
-    cfg = build_config(preset_name="tiny", env="reach", reward="sparse", algo="cacla", seed=0)
-    (run / "config.json").write_text(cfg.to_json())
     trials = {250: [10.0, 0.0, 10.0], 500: [10.0, 10.0, 0.0], 750: [0.0, 0.0, 10.0]}
     lines = [
         {"kind": "eval", "episodes": e, "mean_return": float(np.mean(r)), "returns": r}
         for e, r in trials.items()
     ]
-    (run / "metrics.jsonl").write_text("".join(json.dumps(x) + "\n" for x in lines))
-    return run
+    return write_run_dir(
+        tmp_path_factory.mktemp("runs"), "reach-sparse-cacla-s0", lines, algo="cacla"
+    )
 
 
 def test_success_per_target_over_the_chosen_trials(
