@@ -2,10 +2,11 @@
 
 Each run's mean test-trial return over the trials from episode --from to --to, runs matched by
 the seed in their config.json. Prints a markdown table (seed, base, variant, difference), then
-the mean difference, its standard error, Student's t with n − 1 degrees of freedom and the
-two-sided p: how docs/results.md compares a variant with the same seeds' base runs; then how
-many pairs a difference of this size would need, at this spread, to give p < 0.05 four times in
-five (the normal approximation). A seed that only one set has is named and left out.
+the mean difference, its standard error, Student's t with n − 1 degrees of freedom, the
+two-sided p and the 95 % confidence interval of the difference: how docs/results.md compares a
+variant with the same seeds' base runs; then how many pairs a difference of this size would
+need, at this spread, to give p < 0.05 four times in five (the normal approximation). A seed
+that only one set has is named and left out.
 
     .venv/bin/python analysis/paired_runs.py --from 1000 --to 2000 \\
         --base docs/results/runs-eighteenth/arm-mirror750-reach-sparse-icac-s* \\
@@ -61,6 +62,17 @@ def t_two_sided_p(t: float, df: int) -> float:
     return max(0.0, 1.0 - 2.0 * inner)
 
 
+def t_critical(df: int, alpha: float = ALPHA) -> float:
+    """The t with P(|T| ≥ t) = ``alpha`` at ``df`` degrees of freedom (bisection on the p)."""
+    low, high = 0.0, 1.0
+    while t_two_sided_p(high, df) > alpha:
+        low, high = high, 2.0 * high
+    for _ in range(60):
+        mid = (low + high) / 2
+        low, high = (mid, high) if t_two_sided_p(mid, df) > alpha else (low, mid)
+    return (low + high) / 2
+
+
 @dataclass(frozen=True)
 class Paired:
     """The paired comparison: per seed (base, variant), and the differences' statistics."""
@@ -70,6 +82,8 @@ class Paired:
     se: float
     t: float
     p: float
+    low: float
+    high: float
 
 
 def pair(base: dict[int, float], variant: dict[int, float]) -> Paired:
@@ -81,7 +95,10 @@ def pair(base: dict[int, float], variant: dict[int, float]) -> Paired:
     mean, se = float(diffs.mean()), float(diffs.std(ddof=1) / math.sqrt(len(diffs)))
     t = mean / se if se > 0 else math.copysign(math.inf, mean) if mean else 0.0
     p = t_two_sided_p(t, len(seeds) - 1) if math.isfinite(t) else 0.0
-    return Paired({s: (base[s], variant[s]) for s in seeds}, mean, se, t, p)
+    half = t_critical(len(seeds) - 1) * se
+    return Paired(
+        {s: (base[s], variant[s]) for s in seeds}, mean, se, t, p, mean - half, mean + half
+    )
 
 
 def pairs_needed(mean: float, sd: float, alpha: float = ALPHA, power: float = POWER) -> float:
@@ -108,7 +125,8 @@ def report(result: Paired) -> str:
     lines.append(
         f"\n{n} seeds: variant − base {result.mean:+.2f} ± {result.se:.2f} (standard error), "
         f"t = {result.t:.2f} with {n - 1} degrees of freedom, two-sided p = {result.p:.3f}; "
-        f"the variant higher on {higher} of {n}"
+        f"the variant higher on {higher} of {n}; {1 - ALPHA:.0%} confidence interval of the "
+        f"difference [{result.low:+.2f}, {result.high:+.2f}]"
     )
     sd = result.se * math.sqrt(n)
     needed = pairs_needed(result.mean, sd)

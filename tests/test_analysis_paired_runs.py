@@ -40,6 +40,7 @@ def test_the_table_pairs_seeds_over_the_chosen_trials(paired_runs, tmp_path, cap
     assert "| 1 | 5.00 | 6.50 | +1.50 |" in out  # the trial at 250 is left out
     assert "| 2 | 5.00 | 6.50 | +1.50 |" in out
     assert "variant − base +1.50 ± 0.00" in out and "higher on 2 of 2" in out
+    assert "95% confidence interval of the difference [+1.50, +1.50]" in out
     assert "needs 2 pairs" in out  # no spread: the fewest a paired test takes
     assert "only in the base set: seeds [3]" in err and "only in the variant set: seeds [4]" in err
 
@@ -50,11 +51,18 @@ def test_the_statistics_are_student_s_paired_t(paired_runs) -> None:
     assert result.se == pytest.approx(1.0 / 3**0.5)
     assert result.t == pytest.approx(3**0.5)
     assert result.p == pytest.approx(0.2254, abs=1e-4)  # t = √3, 2 degrees of freedom
+    half = 4.303 / 3**0.5  # t at 0.05 with 2 degrees of freedom, times the standard error
+    assert (result.low, result.high) == pytest.approx((1.0 - half, 1.0 + half), abs=1e-3)
 
 
 @pytest.mark.parametrize(("t", "df", "p"), [(2.365, 7, 0.0500), (12.706, 1, 0.0500), (0.0, 3, 1.0)])
 def test_two_sided_p_matches_the_t_table(paired_runs, t: float, df: int, p: float) -> None:
     assert paired_runs.t_two_sided_p(t, df) == pytest.approx(p, abs=2e-4)
+
+
+@pytest.mark.parametrize(("df", "t"), [(1, 12.706), (6, 2.447), (19, 2.093), (1000, 1.962)])
+def test_t_critical_matches_the_t_table(paired_runs, df: int, t: float) -> None:
+    assert paired_runs.t_critical(df) == pytest.approx(t, abs=1e-3)
 
 
 @pytest.mark.parametrize(("mean", "sd", "n"), [(0.2, 0.31, 19), (-1.0, 1.0, 8), (0.5, 0.0, 2)])
