@@ -9,8 +9,10 @@ a band of ± one standard deviation over the seeds that reached that point (popu
 Table 2 (Sec. 3.2.1): learning speed = the mean extrinsic return per training episode over the
 whole run; final performance = the same over the last 100 training episodes (``episode`` lines);
 each printed as mean ± std over seeds, with a third row: the mean test-trial return from training
-episode ``--tests-from`` on. ``--episodes N`` cuts every run to its first N training episodes (and
-the test trials taken by then), so that runs of different lengths compare on equal terms.
+episode ``--tests-from`` on; ``--stays-above T`` adds a row: the test from which each algorithm's
+mean curve stays at T or more to its end. ``--episodes N`` cuts every run to its first N training
+episodes (and the test trials taken by then), so that runs of different lengths compare on equal
+terms.
 ``--per-run`` adds a line per run: its tests from ``--tests-from`` on, its training success from
 that episode on, its mean policy lag (the learner's updates when an episode was stored minus the
 version of the policy that acted it) and its wall-clock.
@@ -158,15 +160,28 @@ def tests_mean(run: Run, start: int) -> float | None:
     return float(returns.mean()) if len(returns) else None
 
 
+def stays_above_from(runs: Sequence[Run], threshold: float) -> int | None:
+    """The first test episode from which the mean curve of `runs` stays ≥ `threshold` to its
+    end; None when its last point is below."""
+    xs, mean, _ = mean_curve(runs)
+    below = np.flatnonzero(mean < threshold)
+    start = below[-1] + 1 if len(below) else 0
+    return int(xs[start]) if start < len(xs) else None
+
+
 def _cell(values: Sequence[float]) -> str:
     return f"{np.mean(values):.2f} ± {np.std(values):.2f}" if len(values) else "—"
 
 
 def table(
-    groups: dict[tuple[str, str], dict[str, list[Run]]], last: int, tests_from: int = 0
+    groups: dict[tuple[str, str], dict[str, list[Run]]],
+    last: int,
+    tests_from: int = 0,
+    stays_above: float | None = None,
 ) -> str:
     """Table 2 as text: per setting, a column per algorithm with mean ± std over seeds, and the
-    mean test return from episode `tests_from` on (over the runs with a test trial there)."""
+    mean test return from episode `tests_from` on (over the runs with a test trial there); with
+    `stays_above`, the test from which the mean curve stays at that return or more."""
     lines = []
     for (env, reward), algos in groups.items():
         stats = {a: np.array([learning_stats(r, last) for r in rs]) for a, rs in algos.items()}
@@ -180,6 +195,10 @@ def table(
         lines.append(
             f"tests from {tests_from:,}".ljust(20) + "".join(f"{_cell(t):>18}" for t in tests)
         )
+        if stays_above is not None:
+            starts = [stays_above_from(rs, stays_above) for rs in algos.values()]
+            cells = "".join(f"{'—' if x is None else f'{x:,}':>18}" for x in starts)
+            lines.append(f"mean ≥ {stays_above:g} from".ljust(20) + cells)
         lines.append("")
     return "\n".join(lines)
 
@@ -266,6 +285,13 @@ def parser() -> argparse.ArgumentParser:
         "(default: %(default)s, every test trial)",
     )
     p.add_argument(
+        "--stays-above",
+        type=float,
+        metavar="T",
+        help="add a row: the test (training episodes) from which each algorithm's mean curve "
+        "stays at return T or more to its end ('—' where its last point is below)",
+    )
+    p.add_argument(
         "--episodes",
         type=int,
         metavar="N",
@@ -296,7 +322,7 @@ def main(argv: list[str] | None = None) -> int:
                           f"{args.episodes:,}", file=sys.stderr)  # fmt: skip
             runs = [first_episodes(run, args.episodes) for run in runs]
         groups = group(runs)
-        text = table(groups, args.last, args.tests_from)
+        text = table(groups, args.last, args.tests_from, args.stays_above)
         if args.per_run:
             ordered = [r for algos in groups.values() for rs in algos.values() for r in rs]
             text += "\n" + per_run_table(ordered, args.tests_from) + "\n"

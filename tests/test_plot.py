@@ -3,6 +3,7 @@ Fig. 5 curve data, and the PNG (size, not blank, one colour per algorithm)."""
 
 from __future__ import annotations
 
+import dataclasses
 import gzip
 import json
 from pathlib import Path
@@ -13,7 +14,7 @@ import pytest
 
 from icac.services.config import build_config
 from icac.services.metrics import MetricsLog
-from icac.services.plot import ALGOS, group, load_run, main, mean_curve
+from icac.services.plot import ALGOS, group, load_run, main, mean_curve, stays_above_from
 
 TRAIN_EPISODES = 150
 EVALS = (50, 100, 150)
@@ -110,6 +111,18 @@ def test_runs_cut_to_their_first_episodes_and_tests_from_a_later_episode(
     assert "has 150 training episodes, fewer than --episodes 200" in capsys.readouterr().err
     assert main([*argv[:-1], "0"]) == 2
     assert "--episodes must be at least 1" in capsys.readouterr().err
+
+
+def test_the_mean_curve_stays_above_from_its_last_crossing(
+    runs: list[Path], tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    argv = [*map(str, runs), "-o", str(tmp_path / "stays.png"), "--stays-above"]
+    assert main([*argv, "2"]) == 0  # means: cacla (0.5, 1.5, 1.5), icac (1.5, 2.5, 3.5)
+    assert _rows(capsys.readouterr().out)["mean ≥ 2 from"] == ["—", "100"]
+    assert main([*argv, "1.5"]) == 0  # at the threshold counts
+    assert _rows(capsys.readouterr().out)["mean ≥ 1.5 from"] == ["100", "50"]
+    dip = dataclasses.replace(load_run(runs[0]), eval_returns=np.array([3.0, 1.0, 3.0]))
+    assert stays_above_from([dip], 2.0) == 150  # above at 50, but not from there on
 
 
 def test_an_archived_run_with_gzipped_metrics_reads_the_same(runs: list[Path]) -> None:
