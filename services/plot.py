@@ -312,6 +312,10 @@ def main(argv: list[str] | None = None) -> int:
     if args.last < 1 or args.dpi < 1 or (args.episodes is not None and args.episodes < 1):
         print("icac-plot: --last, --dpi and --episodes must be at least 1", file=sys.stderr)
         return 2
+    if args.stays_above is not None and not np.isfinite(args.stays_above):
+        print(f"icac-plot: --stays-above must be a finite return, not {args.stays_above}",
+              file=sys.stderr)  # fmt: skip
+        return 2
     try:
         runs = [load_run(d) for d in args.run_dirs]
         if args.episodes is not None:

@@ -123,6 +123,8 @@ def test_the_mean_curve_stays_above_from_its_last_crossing(
     assert _rows(capsys.readouterr().out)["mean ≥ 1.5 from"] == ["100", "50"]
     dip = dataclasses.replace(load_run(runs[0]), eval_returns=np.array([3.0, 1.0, 3.0]))
     assert stays_above_from([dip], 2.0) == 150  # above at 50, but not from there on
+    assert main([*argv, "nan"]) == 2
+    assert "--stays-above must be a finite return, not nan" in capsys.readouterr().err
 
 
 def test_an_archived_run_with_gzipped_metrics_reads_the_same(runs: list[Path]) -> None:
