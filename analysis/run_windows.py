@@ -17,11 +17,9 @@ import sys
 from dataclasses import dataclass
 from pathlib import Path
 
-import numpy as np
-
 from icac.services.config import ConfigError
 from icac.services.metrics import read_metrics
-from icac.services.plot import Run, load_run, metrics_file
+from icac.services.plot import Run, load_run, logged_mean, metrics_file, or_dash
 
 DEFAULT_WINDOWS = "1000-2000,2000-4000,4000-6000,6000-8000,8000-10000"
 
@@ -61,13 +59,6 @@ def read_tail(run_dir: Path, last: int) -> Tail:
     return Tail(nodes=nodes, rint_per_step=rint / steps if steps else math.nan)
 
 
-def tail_success(run: Run, last: int) -> float:
-    """Training success over the run's last ``last`` episodes that logged it; NaN if none did."""
-    logged = run.train_success[-last:]
-    logged = logged[~np.isnan(logged)]
-    return float(logged.mean()) if logged.size else math.nan
-
-
 def window_cell(run: Run, start: int, stop: int, threshold: float) -> str:
     """'mean (k/n)' of the run's test trials in [start, stop]; '—' if it has none there."""
     keep = (run.eval_episodes >= start) & (run.eval_episodes <= stop)
@@ -83,11 +74,6 @@ def nodes_cell(tail: Tail, windows: list[tuple[int, int]]) -> str:
     return ", ".join(str(tail.nodes[e]) for e in ends) if ends else "—"
 
 
-def _or_dash(value: float, spec: str) -> str:
-    """``value`` formatted by ``spec``, or '—' where the lines did not hold it (NaN)."""
-    return "—" if math.isnan(value) else format(value, spec)
-
-
 def table(runs: list[Path], windows: list[tuple[int, int]], threshold: float, last: int) -> str:
     """The markdown table: one row per run."""
     spans = [f"{a}–{b}" for a, b in windows]
@@ -101,8 +87,8 @@ def table(runs: list[Path], windows: list[tuple[int, int]], threshold: float, la
         rint = tail.rint_per_step if run.algo == "icac" else math.nan  # only ICAC has r_int
         cells += [
             nodes_cell(tail, windows),
-            _or_dash(rint, ".2f"),
-            _or_dash(tail_success(run, last), ".0%"),
+            or_dash(rint, ".2f"),
+            or_dash(logged_mean(run.train_success[-last:]), ".0%"),
         ]
         lines.append("| " + " | ".join(cells) + " |")
     return "\n".join(lines) + f"\n\n(k/n): k of the window's n test trials at {threshold:g} or more"

@@ -169,6 +169,16 @@ def stays_above_from(runs: Sequence[Run], threshold: float) -> int | None:
     return int(xs[start]) if start < len(xs) else None
 
 
+def logged_mean(xs: np.ndarray) -> float:
+    """The mean of the values a run's lines logged (not NaN); NaN when none did."""
+    return float(np.nanmean(xs)) if np.isfinite(xs).any() else float("nan")
+
+
+def or_dash(x: float, spec: str) -> str:
+    """``x`` formatted by ``spec``, or "—" where the lines did not hold it (NaN)."""
+    return format(x, spec) if np.isfinite(x) else "—"
+
+
 def _cell(values: Sequence[float]) -> str:
     return f"{np.mean(values):.2f} ± {np.std(values):.2f}" if len(values) else "—"
 
@@ -207,12 +217,6 @@ def per_run_table(runs: Sequence[Run], tests_from: int = 0) -> str:
     """A line per run: tests and training success from episode `tests_from` on, mean policy lag,
     wall-clock from its first to its last training episode ("—" for what it did not log)."""
 
-    def num(x: float, fmt: str) -> str:
-        return format(x, fmt) if np.isfinite(x) else "—"
-
-    def mean(xs: np.ndarray) -> float:
-        return float(np.nanmean(xs)) if np.isfinite(xs).any() else float("nan")
-
     head = ["run", "algo", "seed", "episodes", f"tests from {tests_from:,}", "train success %"]
     rows = [[*head, "policy lag", "wall (s)"]]
     for run in runs:
@@ -225,9 +229,9 @@ def per_run_table(runs: Sequence[Run], tests_from: int = 0) -> str:
                 str(run.seed),
                 f"{len(run.train_returns):,}",
                 "—" if tests is None else f"{tests:.2f}",
-                num(100 * mean(run.train_success[tests_from:]), ".0f"),
-                num(mean(run.train_lag), ".1f"),
-                num(times[-1] - times[0] if len(times) else float("nan"), ",.0f"),
+                or_dash(100 * logged_mean(run.train_success[tests_from:]), ".0f"),
+                or_dash(logged_mean(run.train_lag), ".1f"),
+                or_dash(times[-1] - times[0] if len(times) else float("nan"), ",.0f"),
             ]
         )
     widths = [max(len(row[i]) for row in rows) for i in range(len(rows[0]))]
