@@ -1,0 +1,83 @@
+"""Whether two run directories hold the same run: every episode and test trial, float for float.
+
+Given its seed and config, a one-worker ``transport.sync`` run of the system makes the episodes
+and test trials of the in-process loop on the worker's stream (``analysis/in_process.py
+--stream worker``; the twenty-first look of docs/results.md). This checks that claim on whole
+runs, or that a run repeats itself: training episodes are matched by their count over the
+episodes both runs hold, on their extrinsic and intrinsic return, length, success and map size;
+test trials on their return per held-out target. Prints how many matched and the first
+differences; exits 0 when all match, 1 when one differs, 2 on bad input.
+
+    .venv/bin/python analysis/same_runs.py IN_PROCESS_RUN SYSTEM_RUN
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+from typing import Any
+
+from icac.services.config import ConfigError
+from icac.services.metrics import read_metrics
+from icac.services.plot import metrics_file
+
+EPISODE_FIELDS = ("return_ext", "return_int", "length", "success", "itm_nodes")
+SHOWN = 5  # differences printed
+
+
+def lines_by_episodes(run_dir: Path) -> tuple[dict[int, dict], dict[int, dict]]:
+    """The run's episode lines and test-trial lines, each keyed by training episodes."""
+    episodes, trials = {}, {}
+    for rec in read_metrics(metrics_file(run_dir)):
+        key = rec.get("episodes")
+        if isinstance(key, int) and rec.get("kind") in ("episode", "eval"):
+            (episodes if rec["kind"] == "episode" else trials)[key] = rec
+    return episodes, trials
+
+
+def episode_view(rec: dict) -> dict[str, Any]:
+    """What an episode line says of its episode (the learner logs its length as "steps")."""
+    view = {f: rec.get(f) for f in EPISODE_FIELDS}
+    view["length"] = rec.get("length", rec.get("steps"))
+    return view
+
+
+def differences(a: dict[int, dict], b: dict[int, dict], view) -> tuple[int, list[str]]:
+    """Lines both hold, and one message per line where their views differ."""
+    shared = sorted(a.keys() & b.keys())
+    out = []
+    for k in shared:
+        va, vb = view(a[k]), view(b[k])
+        bad = {f: (va[f], vb[f]) for f in va if va[f] != vb[f]}
+        if bad:
+            out.append(
+                f"at {k} episodes: " + ", ".join(f"{f} {x!r} ≠ {y!r}" for f, (x, y) in bad.items())
+            )
+    return len(shared), out
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    p.add_argument("run_a", type=Path, metavar="RUN_A")
+    p.add_argument("run_b", type=Path, metavar="RUN_B")
+    args = p.parse_args(argv)
+    try:
+        (ea, ta), (eb, tb) = lines_by_episodes(args.run_a), lines_by_episodes(args.run_b)
+    except ConfigError as e:
+        print(f"same_runs: {e}", file=sys.stderr)
+        return 2
+    n_ep, bad_ep = differences(ea, eb, episode_view)
+    n_tr, bad_tr = differences(ta, tb, lambda r: {"returns": r.get("returns")})
+    if not n_ep:
+        print("same_runs: the two runs share no training episode", file=sys.stderr)
+        return 2
+    print(f"training episodes: {n_ep - len(bad_ep)} of {n_ep} shared the same")
+    print(f"test trials: {n_tr - len(bad_tr)} of {n_tr} shared the same")
+    for line in (bad_ep + bad_tr)[:SHOWN]:
+        print("  " + line)
+    return 1 if bad_ep or bad_tr else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
