@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import argparse
 import sys
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -43,7 +44,9 @@ def episode_view(rec: dict) -> dict[str, Any]:
     return view
 
 
-def differences(a: dict[int, dict], b: dict[int, dict], view) -> tuple[int, list[str]]:
+def differences(
+    a: dict[int, dict], b: dict[int, dict], view: Callable[[dict], dict[str, Any]]
+) -> tuple[int, list[str]]:
     """Lines both hold, and one message per line where their views differ."""
     shared = sorted(a.keys() & b.keys())
     out = []
