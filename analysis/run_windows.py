@@ -18,7 +18,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from icac.services.config import ConfigError
-from icac.services.metrics import read_metrics
+from icac.services.metrics import episode_length, read_metrics
 from icac.services.plot import Run, load_run, logged_mean, metrics_file, or_dash
 
 DEFAULT_WINDOWS = "1000-2000,2000-4000,4000-6000,6000-8000,8000-10000"
@@ -54,7 +54,7 @@ def read_tail(run_dir: Path, last: int) -> Tail:
             episodes[rec["episodes"]] = rec
     tail = [episodes[k] for k in sorted(episodes)][-last:]
     nodes = {k: r["itm_nodes"] for k, r in episodes.items() if isinstance(r.get("itm_nodes"), int)}
-    steps = sum(r.get("length", r.get("steps", 0)) for r in tail)  # in process / the learner
+    steps = sum(episode_length(r) or 0 for r in tail)
     rint = sum(r.get("return_int", math.nan) for r in tail)
     return Tail(nodes=nodes, rint_per_step=rint / steps if steps else math.nan)
 

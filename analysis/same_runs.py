@@ -5,8 +5,8 @@ and test trials of the in-process loop on the worker's stream (``analysis/in_pro
 --stream worker``; the twenty-first look of docs/results.md). This checks that claim on whole
 runs, or that a run repeats itself: training episodes are matched by their count over the
 episodes both runs hold, on their extrinsic and intrinsic return, length, success and map size;
-test trials on their return per held-out target. Prints how many matched and the first
-differences; exits 0 when all match, 1 when one differs, 2 on bad input.
+test trials on their mean and their return per held-out target. Prints how many matched and
+the first differences; exits 0 when all match, 1 when one differs, 2 on bad input.
 
     .venv/bin/python analysis/same_runs.py IN_PROCESS_RUN SYSTEM_RUN
 """
@@ -20,10 +20,10 @@ from pathlib import Path
 from typing import Any
 
 from icac.services.config import ConfigError
-from icac.services.metrics import read_metrics
+from icac.services.metrics import episode_length, read_metrics
 from icac.services.plot import metrics_file
 
-EPISODE_FIELDS = ("return_ext", "return_int", "length", "success", "itm_nodes")
+EPISODE_FIELDS = ("return_ext", "return_int", "success", "itm_nodes")  # and the length
 SHOWN = 5  # differences printed
 
 
@@ -38,10 +38,13 @@ def lines_by_episodes(run_dir: Path) -> tuple[dict[int, dict], dict[int, dict]]:
 
 
 def episode_view(rec: dict) -> dict[str, Any]:
-    """What an episode line says of its episode (the learner logs its length as "steps")."""
-    view = {f: rec.get(f) for f in EPISODE_FIELDS}
-    view["length"] = rec.get("length", rec.get("steps"))
-    return view
+    """What an episode line says of its episode."""
+    return {f: rec.get(f) for f in EPISODE_FIELDS} | {"length": episode_length(rec)}
+
+
+def trial_view(rec: dict) -> dict[str, Any]:
+    """What a test-trial line says of its trial: its mean and its return per target."""
+    return {"mean_return": rec.get("mean_return"), "returns": rec.get("returns")}
 
 
 def differences(
@@ -71,7 +74,7 @@ def main(argv: list[str] | None = None) -> int:
         print(f"same_runs: {e}", file=sys.stderr)
         return 2
     n_ep, bad_ep = differences(ea, eb, episode_view)
-    n_tr, bad_tr = differences(ta, tb, lambda r: {"returns": r.get("returns")})
+    n_tr, bad_tr = differences(ta, tb, trial_view)
     if not n_ep:
         print("same_runs: the two runs share no training episode", file=sys.stderr)
         return 2

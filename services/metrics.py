@@ -44,6 +44,11 @@ def read_metrics(path: Path) -> list[dict[str, Any]]:
     return records
 
 
+def episode_length(rec: dict[str, Any]) -> int | None:
+    """An episode line's steps: the in-process loop logs them as "length", the learner "steps"."""
+    return rec.get("length", rec.get("steps"))
+
+
 def _finite(value: Any) -> Any:
     if isinstance(value, float):
         return value if math.isfinite(value) else None
