@@ -6,9 +6,11 @@ and test trials of the in-process loop on the worker's stream (``analysis/in_pro
 runs, or that a run repeats itself: training episodes are matched by their count over the
 episodes both runs hold, on their extrinsic and intrinsic return, length, success and map size;
 test trials on their mean and their return per held-out target. Prints how many matched and
-the first differences; exits 0 when all match, 1 when one differs, 2 on bad input.
+the first differences; exits 0 when all match, 1 when one differs, 2 on bad input. ``--to N``
+compares the lines up to N training episodes only (a run resumed from its checkpoint draws its
+worker's noise from another stream past the resume: ``docs/system.md``).
 
-    .venv/bin/python analysis/same_runs.py IN_PROCESS_RUN SYSTEM_RUN
+    .venv/bin/python analysis/same_runs.py [--to N] IN_PROCESS_RUN SYSTEM_RUN
 """
 
 from __future__ import annotations
@@ -27,11 +29,15 @@ EPISODE_FIELDS = ("return_ext", "return_int", "success", "itm_nodes")  # and the
 SHOWN = 5  # differences printed
 
 
-def lines_by_episodes(run_dir: Path) -> tuple[dict[int, dict], dict[int, dict]]:
-    """The run's episode lines and test-trial lines, each keyed by training episodes."""
+def lines_by_episodes(
+    run_dir: Path, to: int | None = None
+) -> tuple[dict[int, dict], dict[int, dict]]:
+    """The run's episode lines and test-trial lines (up to ``to`` episodes), keyed by episodes."""
     episodes, trials = {}, {}
     for rec in read_metrics(metrics_file(run_dir)):
         key = rec.get("episodes")
+        if to is not None and isinstance(key, int) and key > to:
+            continue
         if isinstance(key, int) and rec.get("kind") in ("episode", "eval"):
             (episodes if rec["kind"] == "episode" else trials)[key] = rec
     return episodes, trials
@@ -67,9 +73,15 @@ def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("run_a", type=Path, metavar="RUN_A")
     p.add_argument("run_b", type=Path, metavar="RUN_B")
+    p.add_argument(
+        "--to", type=int, metavar="N", help="compare the lines up to N training episodes only"
+    )
     args = p.parse_args(argv)
+    if args.to is not None and args.to < 1:
+        p.error(f"--to must be a number of episodes, 1 or more (got {args.to})")
     try:
-        (ea, ta), (eb, tb) = lines_by_episodes(args.run_a), lines_by_episodes(args.run_b)
+        (ea, ta) = lines_by_episodes(args.run_a, args.to)
+        (eb, tb) = lines_by_episodes(args.run_b, args.to)
     except ConfigError as e:
         print(f"same_runs: {e}", file=sys.stderr)
         return 2

@@ -58,3 +58,23 @@ def test_runs_with_nothing_to_compare_are_bad_input(same_runs, tmp_path, capsys)
     assert "share no training episode" in capsys.readouterr().err
     assert same_runs.main([str(a), str(tmp_path / "missing")]) == 2
     assert "has no metrics.jsonl" in capsys.readouterr().err
+
+
+def test_to_compares_the_episodes_before_a_resume_only(same_runs, tmp_path, capsys) -> None:
+    a = write_run_dir(tmp_path, "a", lines(20, "length"))
+    resumed = lines(20, "steps")
+    for rec in (r for r in resumed if r["episodes"] > 12):  # past the resume: another stream
+        if rec["kind"] == "episode":
+            rec["return_ext"] = 1.0
+        else:
+            rec["returns"] = [1.0, 1.0, 1.0]
+    b = write_run_dir(tmp_path, "b", resumed)
+    assert same_runs.main([str(a), str(b)]) == 1
+    assert "at 13 episodes: return_ext 10.0 ≠ 1.0" in capsys.readouterr().out
+    assert same_runs.main(["--to", "12", str(a), str(b)]) == 0
+    out = capsys.readouterr().out
+    assert "training episodes: 12 of 12 shared the same" in out
+    assert "test trials: 2 of 2 shared the same" in out
+    with pytest.raises(SystemExit):
+        same_runs.main(["--to", "0", str(a), str(b)])
+    assert "--to must be a number of episodes" in capsys.readouterr().err
