@@ -36,9 +36,9 @@ def lines_by_episodes(
     episodes, trials = {}, {}
     for rec in read_metrics(metrics_file(run_dir)):
         key = rec.get("episodes")
-        if to is not None and isinstance(key, int) and key > to:
+        if not isinstance(key, int) or (to is not None and key > to):
             continue
-        if isinstance(key, int) and rec.get("kind") in ("episode", "eval"):
+        if rec.get("kind") in ("episode", "eval"):
             (episodes if rec["kind"] == "episode" else trials)[key] = rec
     return episodes, trials
 
@@ -80,8 +80,8 @@ def main(argv: list[str] | None = None) -> int:
     if args.to is not None and args.to < 1:
         p.error(f"--to must be a number of episodes, 1 or more (got {args.to})")
     try:
-        (ea, ta) = lines_by_episodes(args.run_a, args.to)
-        (eb, tb) = lines_by_episodes(args.run_b, args.to)
+        ea, ta = lines_by_episodes(args.run_a, args.to)
+        eb, tb = lines_by_episodes(args.run_b, args.to)
     except ConfigError as e:
         print(f"same_runs: {e}", file=sys.stderr)
         return 2
