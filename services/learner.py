@@ -260,7 +260,7 @@ class LearnerService:
             success=bool(msg.success),
             action_at_bound=pending.episode.action_at_bound(),
             joints_at_bound=pending.episode.joints_at_bound(),
-            itm_nodes=self._itm_nodes(),
+            **self._itm_nodes(),
         )
         for observer in self.observers:
             observer.on_episode(record, pending.episode, self)
@@ -298,8 +298,10 @@ class LearnerService:
             self._after_stored(episodes)
         self._acks_after_training.clear()
 
-    def _itm_nodes(self) -> int:
-        return 0 if self.core.intrinsic is None else self.core.intrinsic.num_nodes
+    def _itm_nodes(self) -> dict[str, int]:
+        """The map's size after the episode is scored; nothing for an agent without one (as the
+        in-process loop, agent/loop.py)."""
+        return {} if self.core.intrinsic is None else {"itm_nodes": self.core.intrinsic.num_nodes}
 
     # ---- training and policies -------------------------------------------------------------
 

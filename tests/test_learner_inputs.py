@@ -113,8 +113,23 @@ def test_a_duplicate_episode_is_acked_but_stored_once(learner, worker):
     assert line["action_at_bound"] == pytest.approx(2 / 6)
     assert line["joints_at_bound"] == pytest.approx([1 / 3, 1 / 3])
     assert line["updates"] == 0 and line["policy_version"] == 0  # no update yet: no lag
+    assert line["itm_nodes"] == learner.core.intrinsic.num_nodes >= 1  # the map after scoring
     assert learner.stored_episodes == 1
     assert _hello(worker, keys).next_seq == 1  # a restarted worker continues after seq 0
+
+
+def test_an_agent_without_a_map_writes_no_map_size(tmp_path, endpoint, worker):
+    """Deep CACLA's episode line holds no itm_nodes, as the in-process loop's (not a 0)."""
+    cfg = build_config(preset_name="tiny", env="dot", reward="dense", algo="cacla", seed=0)
+    keys = Keys("icac")
+    with running_learner(cfg, tmp_path / "run", endpoint) as service:
+        _hello(worker, keys)
+        acks = _Acks(worker, keys)
+        worker.put(keys.episode("w9"), encode(_episode(0)))
+        acks.wait(1)
+        (line,) = metrics(service.run_dir, "episode")
+    assert service.core.intrinsic is None
+    assert "itm_nodes" not in line and line["return_int"] == 0.0
 
 
 def test_bad_payloads_on_every_key_are_rejected_while_valid_episodes_flow(learner, worker):
