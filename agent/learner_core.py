@@ -67,6 +67,11 @@ class LearnerCore:
         self.updates = 0
         self.fingerprint = fingerprint(cfg, self.obs_shape, action_dim)
 
+    def map_size(self) -> dict[str, int]:
+        """The episode lines' map field: {"itm_nodes": n} for Deep ICAC, nothing for an agent
+        without a map (Deep CACLA, DDPG)."""
+        return {} if self.intrinsic is None else {"itm_nodes": self.intrinsic.num_nodes}
+
     def score(self, episode: Episode) -> ScoredEpisode:
         """Alg. 1 lines 9–11: r_int from φ of all T+1 frames (Eq. 10), r = Eq. 11 (icac only)."""
         episode.validate(self.obs_shape, self.action_dim)

@@ -124,7 +124,7 @@ def run_in_process(
             train_step()
         lag = {"policy_lag": learner.updates - episode.policy_version} if policy_lag else {}
         scored = learner.ingest(episode)
-        nodes = {} if learner.intrinsic is None else {"itm_nodes": learner.intrinsic.num_nodes}
+        nodes = learner.map_size()  # after the episode is scored
         metrics: dict[str, float] = {}
         while learner.can_train():
             metrics = train_step()

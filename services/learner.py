@@ -260,7 +260,7 @@ class LearnerService:
             success=bool(msg.success),
             action_at_bound=pending.episode.action_at_bound(),
             joints_at_bound=pending.episode.joints_at_bound(),
-            **self._itm_nodes(),
+            **self.core.map_size(),
         )
         for observer in self.observers:
             observer.on_episode(record, pending.episode, self)
@@ -297,11 +297,6 @@ class LearnerService:
             self._ack(msg, "stored", policy_version=self.core.updates)
             self._after_stored(episodes)
         self._acks_after_training.clear()
-
-    def _itm_nodes(self) -> dict[str, int]:
-        """The map's size after the episode is scored; nothing for an agent without one (as the
-        in-process loop, agent/loop.py)."""
-        return {} if self.core.intrinsic is None else {"itm_nodes": self.core.intrinsic.num_nodes}
 
     # ---- training and policies -------------------------------------------------------------
 
