@@ -25,6 +25,7 @@ from statistics import NormalDist
 import numpy as np
 
 from icac.services.config import ConfigError
+from icac.services.list_file_parser import ListFileParser
 from icac.services.plot import first_episodes, load_run, tests_mean
 
 SIMPSON_STEPS = 4000  # intervals of the t density's integral: |error| < 1e-9 for df ≥ 1
@@ -138,9 +139,17 @@ def report(result: Paired) -> str:
 
 
 def parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="paired_runs", description=__doc__.split("\n\n")[0])
-    p.add_argument("--base", type=Path, nargs="+", required=True, help="the base runs' dirs")
-    p.add_argument("--variant", type=Path, nargs="+", required=True, help="the variant's dirs")
+    p = ListFileParser(prog="paired_runs", description=__doc__.split("\n\n")[0])
+    p.add_argument(
+        "--base",
+        type=Path,
+        nargs="+",
+        required=True,
+        help="the base runs' dirs (or @FILE: one per line)",
+    )
+    p.add_argument(
+        "--variant", type=Path, nargs="+", required=True, help="the variant's dirs (or @FILE)"
+    )
     p.add_argument("--from", dest="start", type=int, default=0, help="first trial's episodes")
     p.add_argument("--to", dest="stop", type=int, default=10**9, help="last trial's episodes")
     return p

@@ -18,6 +18,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from icac.services.config import ConfigError
+from icac.services.list_file_parser import ListFileParser
 from icac.services.metrics import episode_length, read_metrics
 from icac.services.plot import Run, load_run, logged_mean, metrics_file, or_dash
 
@@ -95,8 +96,14 @@ def table(runs: list[Path], windows: list[tuple[int, int]], threshold: float, la
 
 
 def parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="run_windows", description=__doc__.split("\n\n")[0])
-    p.add_argument("runs", type=Path, nargs="+", metavar="RUN_DIR")
+    p = ListFileParser(prog="run_windows", description=__doc__.split("\n\n")[0])
+    p.add_argument(
+        "runs",
+        type=Path,
+        nargs="+",
+        metavar="RUN_DIR",
+        help="run dirs, or @FILE: a file of them, one per line, # comments",
+    )
     p.add_argument(
         "--windows", default=DEFAULT_WINDOWS, help=f"START-STOP,... (default {DEFAULT_WINDOWS})"
     )

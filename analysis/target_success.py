@@ -20,6 +20,7 @@ from pathlib import Path
 import numpy as np
 
 from icac.services.config import ConfigError, RunConfig, load_run_config
+from icac.services.list_file_parser import ListFileParser
 from icac.services.metrics import read_metrics
 from icac.services.plot import metrics_file
 from icac.sim_workers.make import make_env
@@ -99,8 +100,14 @@ def labelled(dirs: list[Path]) -> list[tuple[str, Path]]:
 
 
 def parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="target_success", description=__doc__.split("\n\n")[0])
-    p.add_argument("runs", nargs="+", type=Path, metavar="RUN_DIR")
+    p = ListFileParser(prog="target_success", description=__doc__.split("\n\n")[0])
+    p.add_argument(
+        "runs",
+        nargs="+",
+        type=Path,
+        metavar="RUN_DIR",
+        help="run dirs, or @FILE: a file of them, one per line, # comments",
+    )
     p.add_argument("--from", dest="start", type=int, default=0, help="first trial's episodes")
     p.add_argument("--to", dest="stop", type=int, default=10**9, help="last trial's episodes")
     p.add_argument(

@@ -31,6 +31,7 @@ from pathlib import Path
 import numpy as np
 
 from icac.services.config import ConfigError, load_run_config
+from icac.services.list_file_parser import ListFileParser
 from icac.services.metrics import read_metrics
 
 ALGOS = {  # in the paper's column order: label, colour
@@ -264,13 +265,19 @@ def plot(groups: dict[tuple[str, str], dict[str, list[Run]]], out: Path, dpi: in
 
 
 def parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(
+    p = ListFileParser(
         prog="icac-plot",
         description="Learning curves like the paper's Fig. 5 (test-trial mean return against "
         "training episodes, mean ± std over seeds, one line per algorithm, one panel per env and "
         "reward) and its Table 2 statistics (learning speed, final performance), printed.",
     )
-    p.add_argument("run_dirs", nargs="+", type=Path, metavar="RUN_DIR")
+    p.add_argument(
+        "run_dirs",
+        nargs="+",
+        type=Path,
+        metavar="RUN_DIR",
+        help="run dirs, or @FILE: a file of them, one per line, # comments",
+    )
     p.add_argument("-o", "--output", type=Path, default=Path("learning_curves.png"), metavar="PNG")
     p.add_argument("--dpi", type=int, default=100, help="(default: %(default)s)")
     p.add_argument(

@@ -45,6 +45,20 @@ def test_the_table_pairs_seeds_over_the_chosen_trials(paired_runs, tmp_path, cap
     assert "only in the base set: seeds [3]" in err and "only in the variant set: seeds [4]" in err
 
 
+def test_sets_of_runs_read_from_files_pair_as_the_same_dirs_given_inline(
+    paired_runs, tmp_path, capsys
+) -> None:
+    base = [make_run(tmp_path, f"b{s}", s, {500: 4.0 + s}) for s in (1, 2)]
+    variant = [make_run(tmp_path, f"v{s}", s, {500: 5.0 + 2 * s}) for s in (1, 2)]
+    (tmp_path / "base.txt").write_text("# base\n" + "".join(f"{d}\n" for d in base))
+    (tmp_path / "variant.txt").write_text("\n".join(map(str, variant)))
+    assert paired_runs.main(["--base", *map(str, base), "--variant", *map(str, variant)]) == 0
+    inline = capsys.readouterr().out
+    argv = ["--base", f"@{tmp_path / 'base.txt'}", "--variant", f"@{tmp_path / 'variant.txt'}"]
+    assert paired_runs.main(argv) == 0
+    assert capsys.readouterr().out == inline and "variant − base +2.50" in inline
+
+
 def test_the_statistics_are_student_s_paired_t(paired_runs) -> None:
     result = paired_runs.pair({1: 5.0, 2: 6.0, 3: 7.0}, {1: 6.0, 2: 8.0, 3: 7.0})
     assert result.mean == pytest.approx(1.0)
