@@ -11,6 +11,7 @@ from icac.services.list_file_parser import ListFileParser
 
 ROOT = Path(__file__).resolve().parent.parent
 SETS = sorted((ROOT / "docs" / "results" / "sets").glob("*.txt"))
+ICAC_SETS = [p for p in SETS if p.stem.endswith("_icac")]
 
 
 def listed(path: Path) -> list[Path]:
@@ -33,9 +34,6 @@ def test_every_listed_run_dir_holds_a_run_of_the_set_s_algorithm(path: Path) -> 
     for run in listed(path):
         cfg = load_run_config(run)
         assert cfg.agent.algo == algo, f"{run}: a {cfg.agent.algo} run in {path.name}"
-
-
-ICAC_SETS = [p for p in SETS if p.stem.endswith("_icac")]
 
 
 @pytest.mark.parametrize("path", ICAC_SETS, ids=lambda p: p.name)
