@@ -25,7 +25,7 @@ from statistics import NormalDist
 import numpy as np
 
 from icac.services.config import ConfigError
-from icac.services.list_file_parser import ListFileParser
+from icac.services.list_file_parser import RUN_DIRS_HELP, ListFileParser
 from icac.services.plot import first_episodes, load_run, tests_mean
 
 SIMPSON_STEPS = 4000  # intervals of the t density's integral: |error| < 1e-9 for df ≥ 1
@@ -145,10 +145,10 @@ def parser() -> argparse.ArgumentParser:
         type=Path,
         nargs="+",
         required=True,
-        help="the base runs' dirs (or @FILE: one per line)",
+        help=f"the base set: {RUN_DIRS_HELP}",
     )
     p.add_argument(
-        "--variant", type=Path, nargs="+", required=True, help="the variant's dirs (or @FILE)"
+        "--variant", type=Path, nargs="+", required=True, help=f"the variant's set: {RUN_DIRS_HELP}"
     )
     p.add_argument("--from", dest="start", type=int, default=0, help="first trial's episodes")
     p.add_argument("--to", dest="stop", type=int, default=10**9, help="last trial's episodes")

@@ -18,7 +18,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from icac.services.config import ConfigError
-from icac.services.list_file_parser import ListFileParser
+from icac.services.list_file_parser import RUN_DIRS_HELP, ListFileParser
 from icac.services.metrics import episode_length, read_metrics
 from icac.services.plot import Run, load_run, logged_mean, metrics_file, or_dash
 
@@ -102,7 +102,7 @@ def parser() -> argparse.ArgumentParser:
         type=Path,
         nargs="+",
         metavar="RUN_DIR",
-        help="run dirs, or @FILE: a file of them, one per line, # comments",
+        help=RUN_DIRS_HELP,
     )
     p.add_argument(
         "--windows", default=DEFAULT_WINDOWS, help=f"START-STOP,... (default {DEFAULT_WINDOWS})"

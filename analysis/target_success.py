@@ -20,7 +20,7 @@ from pathlib import Path
 import numpy as np
 
 from icac.services.config import ConfigError, RunConfig, load_run_config
-from icac.services.list_file_parser import ListFileParser
+from icac.services.list_file_parser import RUN_DIRS_HELP, ListFileParser
 from icac.services.metrics import read_metrics
 from icac.services.plot import metrics_file
 from icac.sim_workers.make import make_env
@@ -106,7 +106,7 @@ def parser() -> argparse.ArgumentParser:
         nargs="+",
         type=Path,
         metavar="RUN_DIR",
-        help="run dirs, or @FILE: a file of them, one per line, # comments",
+        help=RUN_DIRS_HELP,
     )
     p.add_argument("--from", dest="start", type=int, default=0, help="first trial's episodes")
     p.add_argument("--to", dest="stop", type=int, default=10**9, help="last trial's episodes")

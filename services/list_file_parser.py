@@ -5,6 +5,8 @@ from __future__ import annotations
 import argparse
 from typing import Any
 
+RUN_DIRS_HELP = "run dirs, or @FILE: a file of them, one per line, # comments"
+
 
 class ListFileParser(argparse.ArgumentParser):
     """Takes ``@FILE`` anywhere in the arguments: the file's lines, one argument each, blank

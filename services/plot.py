@@ -31,7 +31,7 @@ from pathlib import Path
 import numpy as np
 
 from icac.services.config import ConfigError, load_run_config
-from icac.services.list_file_parser import ListFileParser
+from icac.services.list_file_parser import RUN_DIRS_HELP, ListFileParser
 from icac.services.metrics import read_metrics
 
 ALGOS = {  # in the paper's column order: label, colour
@@ -276,7 +276,7 @@ def parser() -> argparse.ArgumentParser:
         nargs="+",
         type=Path,
         metavar="RUN_DIR",
-        help="run dirs, or @FILE: a file of them, one per line, # comments",
+        help=RUN_DIRS_HELP,
     )
     p.add_argument("-o", "--output", type=Path, default=Path("learning_curves.png"), metavar="PNG")
     p.add_argument("--dpi", type=int, default=100, help="(default: %(default)s)")
