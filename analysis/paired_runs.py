@@ -138,6 +138,23 @@ def report(result: Paired) -> str:
     return "\n".join(lines)
 
 
+def running(result: Paired) -> str:
+    """Markdown table of the comparison over the lowest n seeds, for n = 2 up to all of them."""
+    lines = [
+        f"| seeds | up to seed | variant − base | standard error | {1 - ALPHA:.0%} interval | p |",
+        "|---|---|---|---|---|---|",
+    ]
+    seeds = list(result.pairs)  # in seed order, as pair() builds it
+    for n in range(2, len(seeds) + 1):
+        first = {s: result.pairs[s] for s in seeds[:n]}
+        part = pair({s: b for s, (b, _) in first.items()}, {s: v for s, (_, v) in first.items()})
+        lines.append(
+            f"| {n} | {seeds[n - 1]} | {part.mean:+.2f} | {part.se:.2f} "
+            f"| [{part.low:+.2f}, {part.high:+.2f}] | {part.p:.3f} |"
+        )
+    return "\n".join(lines)
+
+
 def parser() -> argparse.ArgumentParser:
     p = ListFileParser(prog="paired_runs", description=__doc__.split("\n\n")[0])
     p.add_argument(
@@ -152,6 +169,11 @@ def parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--from", dest="start", type=int, default=0, help="first trial's episodes")
     p.add_argument("--to", dest="stop", type=int, default=10**9, help="last trial's episodes")
+    p.add_argument(
+        "--running",
+        action="store_true",
+        help="also the comparison over the lowest 2, 3, … seeds: how it moved as seeds were added",
+    )
     return p
 
 
@@ -174,6 +196,8 @@ def main(argv: list[str] | None = None) -> int:
                 file=sys.stderr,
             )
     print(report(result))
+    if args.running:
+        print("\n" + running(result))
     return 0
 
 

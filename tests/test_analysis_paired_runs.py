@@ -94,3 +94,20 @@ def test_bad_sets_are_refused_with_the_reason(paired_runs, tmp_path, capsys) -> 
         paired_runs.pair({1: 1.0}, {1: 2.0})
     assert paired_runs.main(["--from", "900", "--base", str(one), "--variant", str(twin)]) == 2
     assert "no test trial from 900" in capsys.readouterr().err
+
+
+def test_running_gives_the_comparison_over_the_lowest_n_seeds(paired_runs, tmp_path, capsys):
+    means = {3: (5.0, 6.0), 1: (5.0, 8.0), 2: (6.0, 7.0)}  # differences +1, +3, +1 by seed 3, 1, 2
+    base = [make_run(tmp_path, f"b{s}", s, {500: b}) for s, (b, _) in means.items()]
+    variant = [make_run(tmp_path, f"v{s}", s, {500: v}) for s, (_, v) in means.items()]
+    argv = ["--base", *map(str, base), "--variant", *map(str, variant)]
+    assert paired_runs.main(argv) == 0
+    assert "| seeds | up to seed |" not in capsys.readouterr().out
+    assert paired_runs.main([*argv, "--running"]) == 0
+    rows = [line for line in capsys.readouterr().out.splitlines() if line.startswith("| 2 | 2 |")]
+    two = paired_runs.pair({1: 5.0, 2: 6.0}, {1: 8.0, 2: 7.0})  # seeds 1 and 2: +3, +1
+    assert rows == [f"| 2 | 2 | +2.00 | 1.00 | [{two.low:+.2f}, {two.high:+.2f}] | {two.p:.3f} |"]
+    whole = paired_runs.pair(
+        {s: b for s, (b, _) in means.items()}, {s: v for s, (_, v) in means.items()}
+    )
+    assert paired_runs.running(whole).splitlines()[-1].startswith(f"| 3 | 3 | {whole.mean:+.2f} |")
