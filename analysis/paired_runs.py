@@ -146,8 +146,9 @@ def running(result: Paired) -> str:
     ]
     seeds = list(result.pairs)  # in seed order, as pair() builds it
     for n in range(2, len(seeds) + 1):
-        first = {s: result.pairs[s] for s in seeds[:n]}
-        part = pair({s: b for s, (b, _) in first.items()}, {s: v for s, (_, v) in first.items()})
+        part = pair(
+            {s: result.pairs[s][0] for s in seeds[:n]}, {s: result.pairs[s][1] for s in seeds[:n]}
+        )
         lines.append(
             f"| {n} | {seeds[n - 1]} | {part.mean:+.2f} | {part.se:.2f} "
             f"| [{part.low:+.2f}, {part.high:+.2f}] | {part.p:.3f} |"

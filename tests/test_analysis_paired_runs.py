@@ -96,7 +96,9 @@ def test_bad_sets_are_refused_with_the_reason(paired_runs, tmp_path, capsys) -> 
     assert "no test trial from 900" in capsys.readouterr().err
 
 
-def test_running_gives_the_comparison_over_the_lowest_n_seeds(paired_runs, tmp_path, capsys):
+def test_running_gives_the_comparison_over_the_lowest_n_seeds(
+    paired_runs, tmp_path, capsys
+) -> None:
     means = {3: (5.0, 6.0), 1: (5.0, 8.0), 2: (6.0, 7.0)}  # differences +1, +3, +1 by seed 3, 1, 2
     base = [make_run(tmp_path, f"b{s}", s, {500: b}) for s, (b, _) in means.items()]
     variant = [make_run(tmp_path, f"v{s}", s, {500: v}) for s, (_, v) in means.items()]
