@@ -3,10 +3,11 @@
 Each run's mean test-trial return over the trials from episode --from to --to, runs matched by
 the seed in their config.json. Prints a markdown table (seed, base, variant, difference), then
 the mean difference, its standard error, Student's t with n − 1 degrees of freedom, the
-two-sided p and the 95 % confidence interval of the difference: how docs/results.md compares a
-variant with the same seeds' base runs; then how many pairs a difference of this size would
-need, at this spread, to give p < 0.05 four times in five (the normal approximation). A seed
-that only one set has is named and left out.
+two-sided p, the 95 % confidence interval of the difference and its one-sided 95 % lower bound
+(the most the variant can fall short of the base at that confidence): how docs/results.md
+compares a variant with the same seeds' base runs; then how many pairs a difference of this
+size would need, at this spread, to give p < 0.05 four times in five (the normal
+approximation). A seed that only one set has is named and left out.
 
     .venv/bin/python analysis/paired_runs.py --from 1000 --to 2000 \\
         --base docs/results/runs-eighteenth/arm-mirror750-reach-sparse-icac-s* \\
@@ -85,6 +86,7 @@ class Paired:
     p: float
     low: float
     high: float
+    floor: float  # the one-sided lower bound: variant − base ≥ floor at 1 − ALPHA
 
 
 def pair(base: dict[int, float], variant: dict[int, float]) -> Paired:
@@ -97,8 +99,9 @@ def pair(base: dict[int, float], variant: dict[int, float]) -> Paired:
     t = mean / se if se > 0 else math.copysign(math.inf, mean) if mean else 0.0
     p = t_two_sided_p(t, len(seeds) - 1) if math.isfinite(t) else 0.0
     half = t_critical(len(seeds) - 1) * se
+    floor = mean - t_critical(len(seeds) - 1, 2 * ALPHA) * se  # P(T ≥ t) = ALPHA, one side
     return Paired(
-        {s: (base[s], variant[s]) for s in seeds}, mean, se, t, p, mean - half, mean + half
+        {s: (base[s], variant[s]) for s in seeds}, mean, se, t, p, mean - half, mean + half, floor
     )
 
 
@@ -127,7 +130,8 @@ def report(result: Paired) -> str:
         f"\n{n} seeds: variant − base {result.mean:+.2f} ± {result.se:.2f} (standard error), "
         f"t = {result.t:.2f} with {n - 1} degrees of freedom, two-sided p = {result.p:.3f}; "
         f"the variant higher on {higher} of {n}; {1 - ALPHA:.0%} confidence interval of the "
-        f"difference [{result.low:+.2f}, {result.high:+.2f}]"
+        f"difference [{result.low:+.2f}, {result.high:+.2f}]; one-sided {1 - ALPHA:.0%} bound: "
+        f"variant − base ≥ {result.floor:+.2f}"
     )
     sd = result.se * math.sqrt(n)
     needed = pairs_needed(result.mean, sd)

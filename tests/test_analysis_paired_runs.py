@@ -41,6 +41,7 @@ def test_the_table_pairs_seeds_over_the_chosen_trials(paired_runs, tmp_path, cap
     assert "| 2 | 5.00 | 6.50 | +1.50 |" in out
     assert "variant − base +1.50 ± 0.00" in out and "higher on 2 of 2" in out
     assert "95% confidence interval of the difference [+1.50, +1.50]" in out
+    assert "one-sided 95% bound: variant − base ≥ +1.50" in out
     assert "needs 2 pairs" in out  # no spread: the fewest a paired test takes
     assert "only in the base set: seeds [3]" in err and "only in the variant set: seeds [4]" in err
 
@@ -67,6 +68,8 @@ def test_the_statistics_are_student_s_paired_t(paired_runs) -> None:
     assert result.p == pytest.approx(0.2254, abs=1e-4)  # t = √3, 2 degrees of freedom
     half = 4.303 / 3**0.5  # t at 0.05 with 2 degrees of freedom, times the standard error
     assert (result.low, result.high) == pytest.approx((1.0 - half, 1.0 + half), abs=1e-3)
+    one_side = 2.920 / 3**0.5  # t at 0.10 two-sided (0.05 on one side), 2 degrees of freedom
+    assert result.floor == pytest.approx(1.0 - one_side, abs=1e-3)
 
 
 @pytest.mark.parametrize(("t", "df", "p"), [(2.365, 7, 0.0500), (12.706, 1, 0.0500), (0.0, 3, 1.0)])
